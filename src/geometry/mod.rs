@@ -1,0 +1,14 @@
+//! Pure geometry: cameras, similarity transforms, meshes, rasterization, voxels, 3D boxes and
+//! shape metrics. Depends on nalgebra only and does no I/O; text formats (OBJ) are parsed from
+//! and written to strings, and the callers in [`crate::io`] own the files.
+//!
+//! Frames and units: see [`camera`]. Transforms are named `<to>_from_<from>`; positions are
+//! `Point3`, directions `Vector3`, lengths in metres unless a name says otherwise.
+
+pub mod camera;
+pub mod error;
+pub mod mesh;
+
+pub use camera::{ImageSize, Intrinsics};
+pub use error::GeometryError;
+pub use mesh::TriMesh;

@@ -1,0 +1,6 @@
+//! File formats: intrinsics JSON, glTF binary meshes, depth PNGs, and atomic writes.
+//!
+//! Everything that touches the file system for a format lives here, so the geometry core stays
+//! free of I/O and every reader names the file it failed on.
+
+pub mod atomic;

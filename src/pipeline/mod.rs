@@ -1,0 +1,1 @@
+//! The MSOS pipeline: crops, ONNX model wrappers (the only code that touches `ort`), branches, pose.

@@ -4,3 +4,6 @@
 //! free of I/O and every reader names the file it failed on.
 
 pub mod atomic;
+pub mod error;
+
+pub use error::IoError;

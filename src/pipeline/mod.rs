@@ -1,1 +1,11 @@
-//! The MSOS pipeline: crops, ONNX model wrappers (the only code that touches `ort`), branches, pose.
+//! The MSOS pipeline: crops, ONNX model wrappers, the MSOS and NOCS branches, lifting, pose and
+//! RGB-OD refinement.
+//!
+//! [`runtime`] finds and loads ONNX Runtime; [`models`] holds the model wrappers, which are the
+//! only code in msos that touches `ort`.
+
+pub mod error;
+pub mod models;
+pub mod runtime;
+
+pub use error::PipelineError;

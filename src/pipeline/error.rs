@@ -1,0 +1,34 @@
+//! The one error type of the pipeline module.
+
+use std::path::PathBuf;
+
+/// Everything that can go wrong while loading ONNX Runtime, loading models or running them.
+#[derive(Debug, thiserror::Error)]
+pub enum PipelineError {
+    /// No ONNX Runtime library was found anywhere msos looks; the message lists every place tried
+    /// and the command that fixes it.
+    #[error("ONNX Runtime library not found. Tried:\n{tried}\n{hint}", tried = .tried.join("\n"), hint = crate::pipeline::runtime::INSTALL_HINT)]
+    RuntimeNotFound { tried: Vec<String> },
+    /// A library was found but could not be loaded (wrong file, wrong architecture, too old).
+    #[error("cannot load ONNX Runtime from {path}: {reason}\n{hint}", hint = crate::pipeline::runtime::INSTALL_HINT)]
+    RuntimeLoad { path: PathBuf, reason: String },
+    /// ONNX Runtime itself reported an error.
+    #[error("ONNX Runtime: {context}: {message}")]
+    Ort { context: String, message: String },
+    /// A model file is missing or unreadable.
+    #[error("model {path}: {message}")]
+    ModelFile { path: PathBuf, message: String },
+    /// A model does not match the I/O contract msos expects of it.
+    #[error("model {path} breaks its contract: {problem}")]
+    Contract { path: PathBuf, problem: String },
+    /// Inputs given to a model wrapper have the wrong shape or values.
+    #[error("invalid input for {model}: {problem}")]
+    InvalidInput { model: String, problem: String },
+}
+
+impl PipelineError {
+    /// Wraps an `ort` error with what msos was doing when it happened.
+    pub(crate) fn ort(context: impl Into<String>, err: impl std::fmt::Display) -> Self {
+        Self::Ort { context: context.into(), message: err.to_string() }
+    }
+}

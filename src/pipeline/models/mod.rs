@@ -1,0 +1,287 @@
+//! ONNX model wrappers: the only code in msos that touches `ort`.
+//!
+//! Every model msos loads has an I/O contract ([`ModelContract`]): input and output names,
+//! element types and shapes, and the metadata keys its export must carry. The contract is
+//! written once, in the wrapper's module docs and in `models/README.md`, and checked against the
+//! session's own metadata when the model is loaded, so a model that breaks it fails at load with
+//! a message naming the file and the mismatch, not later with a shape error deep in a run.
+//!
+//! Metadata convention: every export carries `msos.contract = "<kind>/<version>"` (e.g.
+//! `msos/1`), which names the contract it was exported against.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+use ndarray::ArrayD;
+use ort::session::Session;
+use ort::session::builder::GraphOptimizationLevel;
+use ort::value::TensorElementType;
+
+use super::PipelineError;
+use super::runtime::Runtime;
+
+/// Metadata key naming the contract a model was exported against.
+pub const CONTRACT_KEY: &str = "msos.contract";
+
+/// One dimension of a tensor in a contract.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Dim {
+    /// Must be exactly this size in the model.
+    Fixed(i64),
+    /// Must be dynamic (`-1`) in the model; the name is for messages (e.g. `"batch"`).
+    Dynamic(&'static str),
+}
+
+/// Name, element type and shape of one model input or output.
+#[derive(Debug, Clone, Copy)]
+pub struct TensorSpec {
+    pub name: &'static str,
+    pub element_type: TensorElementType,
+    pub shape: &'static [Dim],
+}
+
+/// The I/O contract of one kind of model.
+#[derive(Debug, Clone, Copy)]
+pub struct ModelContract {
+    /// `<kind>/<version>`, the value of [`CONTRACT_KEY`] that the model must carry.
+    pub id: &'static str,
+    pub inputs: &'static [TensorSpec],
+    pub outputs: &'static [TensorSpec],
+    /// Further metadata keys the export must carry (their values are read by the wrapper).
+    pub required_metadata: &'static [&'static str],
+}
+
+/// A loaded ONNX model whose contract has been checked.
+///
+/// `ort` sessions need `&mut` to run; the session sits behind a mutex so one model can be shared
+/// by the threads of a batch run (the global thread pool parallelises inside each run).
+pub struct OnnxModel {
+    session: Mutex<Session>,
+    path: PathBuf,
+    metadata: BTreeMap<String, String>,
+    contract: ModelContract,
+}
+
+impl std::fmt::Debug for OnnxModel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("OnnxModel")
+            .field("path", &self.path)
+            .field("contract", &self.contract.id)
+            .field("metadata", &self.metadata)
+            .finish_non_exhaustive()
+    }
+}
+
+impl OnnxModel {
+    /// Loads `path` in the runtime's environment and checks it against `contract`.
+    pub fn load(runtime: &Runtime, path: &Path, contract: &ModelContract) -> Result<Self, PipelineError> {
+        let session = open_session(runtime, path)?;
+        let metadata = read_metadata(&session, path)?;
+        check_contract(&session, &metadata, contract).map_err(|problem| PipelineError::Contract {
+            path: path.to_path_buf(),
+            problem,
+        })?;
+        Ok(Self { session: Mutex::new(session), path: path.to_path_buf(), metadata, contract: *contract })
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The model's custom metadata (`msos.*` keys and whatever else the export wrote).
+    pub fn metadata(&self) -> &BTreeMap<String, String> {
+        &self.metadata
+    }
+
+    /// A required metadata value (present by contract).
+    pub fn metadata_value(&self, key: &str) -> Result<&str, PipelineError> {
+        self.metadata.get(key).map(String::as_str).ok_or_else(|| PipelineError::Contract {
+            path: self.path.clone(),
+            problem: format!("metadata key `{key}` is missing"),
+        })
+    }
+
+    /// Runs the model on float32 inputs given in contract order; returns the outputs in contract
+    /// order. Input ranks and fixed dimensions are checked first, output shapes after.
+    pub fn run_f32(&self, inputs: Vec<ArrayD<f32>>) -> Result<Vec<ArrayD<f32>>, PipelineError> {
+        let model = self.contract.id;
+        if inputs.len() != self.contract.inputs.len() {
+            return Err(PipelineError::InvalidInput {
+                model: model.to_owned(),
+                problem: format!("{} inputs given, the contract has {}", inputs.len(), self.contract.inputs.len()),
+            });
+        }
+        let mut values = Vec::with_capacity(inputs.len());
+        for (spec, array) in self.contract.inputs.iter().zip(inputs) {
+            if !shape_fits(array.shape(), spec.shape) {
+                return Err(PipelineError::InvalidInput {
+                    model: model.to_owned(),
+                    problem: format!("input `{}` has shape {:?}, expected {}", spec.name, array.shape(), describe_shape(spec.shape)),
+                });
+            }
+            let tensor = ort::value::Tensor::from_array(array)
+                .map_err(|err| PipelineError::ort(format!("building input `{}`", spec.name), err))?;
+            values.push((std::borrow::Cow::Borrowed(spec.name), ort::session::SessionInputValue::from(tensor)));
+        }
+        let mut session = self.session.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+        let outputs = session
+            .run(values)
+            .map_err(|err| PipelineError::ort(format!("running {}", self.path.display()), err))?;
+        let mut results = Vec::with_capacity(self.contract.outputs.len());
+        for spec in self.contract.outputs {
+            let value = outputs.get(spec.name).ok_or_else(|| PipelineError::Contract {
+                path: self.path.clone(),
+                problem: format!("output `{}` missing from the run's results", spec.name),
+            })?;
+            let array = value
+                .try_extract_array::<f32>()
+                .map_err(|err| PipelineError::ort(format!("reading output `{}`", spec.name), err))?
+                .to_owned();
+            if !shape_fits(array.shape(), spec.shape) {
+                return Err(PipelineError::Contract {
+                    path: self.path.clone(),
+                    problem: format!("output `{}` has shape {:?}, expected {}", spec.name, array.shape(), describe_shape(spec.shape)),
+                });
+            }
+            results.push(array);
+        }
+        Ok(results)
+    }
+}
+
+/// What `msos doctor` reports about one model file, without needing its contract.
+#[derive(Debug, Clone)]
+pub struct ModelInfo {
+    pub path: PathBuf,
+    pub inputs: Vec<String>,
+    pub outputs: Vec<String>,
+    pub metadata: BTreeMap<String, String>,
+}
+
+/// Opens a model and describes its inputs, outputs and metadata.
+pub fn inspect(runtime: &Runtime, path: &Path) -> Result<ModelInfo, PipelineError> {
+    let session = open_session(runtime, path)?;
+    let metadata = read_metadata(&session, path)?;
+    let describe = |outlets: &[ort::value::Outlet]| {
+        outlets
+            .iter()
+            .map(|o| {
+                let dtype = o.dtype();
+                let shape = dtype.tensor_shape().map(|s| format!("{:?}", &**s)).unwrap_or_else(|| "?".to_owned());
+                let ty = dtype.tensor_type().map(|t| format!("{t:?}")).unwrap_or_else(|| "non-tensor".to_owned());
+                format!("{} {ty} {shape}", o.name())
+            })
+            .collect()
+    };
+    Ok(ModelInfo { path: path.to_path_buf(), inputs: describe(session.inputs()), outputs: describe(session.outputs()), metadata })
+}
+
+/// Checks `contract` against a model file (for `msos doctor` and tests).
+pub fn check_file(runtime: &Runtime, path: &Path, contract: &ModelContract) -> Result<(), PipelineError> {
+    OnnxModel::load(runtime, path, contract).map(|_| ())
+}
+
+fn open_session(runtime: &Runtime, path: &Path) -> Result<Session, PipelineError> {
+    if !path.is_file() {
+        return Err(PipelineError::ModelFile { path: path.to_path_buf(), message: "no such file".to_owned() });
+    }
+    let context = |what: &str| format!("{what} for {}", path.display());
+    // The builder's error type carries the builder back; only its message is of use here.
+    Session::builder(runtime.environment())
+        .map_err(|err| PipelineError::ort(context("creating a session builder"), err))?
+        .with_optimization_level(GraphOptimizationLevel::All)
+        .map_err(|err| PipelineError::ort(context("setting the optimisation level"), err))?
+        .commit_from_file(path)
+        .map_err(|err| PipelineError::ModelFile { path: path.to_path_buf(), message: err.to_string() })
+}
+
+fn read_metadata(session: &Session, path: &Path) -> Result<BTreeMap<String, String>, PipelineError> {
+    let context = || format!("reading metadata of {}", path.display());
+    let metadata = session.metadata().map_err(|err| PipelineError::ort(context(), err))?;
+    let keys = metadata.custom_keys().map_err(|err| PipelineError::ort(context(), err))?;
+    Ok(keys
+        .into_iter()
+        .filter_map(|key| metadata.custom(&key).map(|value| (key, value)))
+        .collect())
+}
+
+/// Compares a session's inputs, outputs and metadata with a contract; `Err` says what differs.
+fn check_contract(session: &Session, metadata: &BTreeMap<String, String>, contract: &ModelContract) -> Result<(), String> {
+    match metadata.get(CONTRACT_KEY) {
+        Some(id) if id == contract.id => {}
+        Some(id) => return Err(format!("`{CONTRACT_KEY}` is `{id}`, expected `{}`", contract.id)),
+        None => return Err(format!("metadata key `{CONTRACT_KEY}` is missing (expected `{}`)", contract.id)),
+    }
+    if let Some(key) = contract.required_metadata.iter().find(|k| !metadata.contains_key(**k)) {
+        return Err(format!("metadata key `{key}` is missing"));
+    }
+    check_outlets("input", session.inputs(), contract.inputs)?;
+    check_outlets("output", session.outputs(), contract.outputs)
+}
+
+fn check_outlets(kind: &str, outlets: &[ort::value::Outlet], specs: &[TensorSpec]) -> Result<(), String> {
+    let names: Vec<&str> = outlets.iter().map(|o| o.name()).collect();
+    let expected: Vec<&str> = specs.iter().map(|s| s.name).collect();
+    if names != expected {
+        return Err(format!("{kind}s are {names:?}, expected {expected:?}"));
+    }
+    for (outlet, spec) in outlets.iter().zip(specs) {
+        let dtype = outlet.dtype();
+        let element_type = dtype.tensor_type().ok_or_else(|| format!("{kind} `{}` is not a tensor", spec.name))?;
+        if element_type != spec.element_type {
+            return Err(format!("{kind} `{}` has element type {element_type:?}, expected {:?}", spec.name, spec.element_type));
+        }
+        let shape = dtype.tensor_shape().map(|s| s.to_vec()).unwrap_or_default();
+        let fits = shape.len() == spec.shape.len()
+            && shape.iter().zip(spec.shape).all(|(&d, want)| match want {
+                Dim::Fixed(n) => d == *n,
+                Dim::Dynamic(_) => d < 0,
+            });
+        if !fits {
+            return Err(format!("{kind} `{}` has shape {shape:?}, expected {}", spec.name, describe_shape(spec.shape)));
+        }
+    }
+    Ok(())
+}
+
+fn shape_fits(shape: &[usize], spec: &[Dim]) -> bool {
+    shape.len() == spec.len()
+        && shape.iter().zip(spec).all(|(&d, want)| match want {
+            Dim::Fixed(n) => i64::try_from(d).is_ok_and(|d| d == *n),
+            Dim::Dynamic(_) => true,
+        })
+}
+
+fn describe_shape(spec: &[Dim]) -> String {
+    let dims: Vec<String> = spec
+        .iter()
+        .map(|d| match d {
+            Dim::Fixed(n) => n.to_string(),
+            Dim::Dynamic(name) => (*name).to_owned(),
+        })
+        .collect();
+    format!("[{}]", dims.join(", "))
+}
+
+/// Contracts of the models this version of msos can use, by [`ModelContract::id`]. The shipped
+/// models' wrappers register theirs here so `msos doctor` can check any file against them.
+pub fn known_contracts() -> &'static [&'static ModelContract] {
+    &[]
+}
+
+/// Environment variable naming the models folder (overridden by `--models`).
+pub const MODELS_ENV_VAR: &str = "MSOS_MODELS";
+
+/// The default models folder: `$MSOS_MODELS`, else `models/` in the current folder, else the
+/// `models/` of the checkout msos was built from (where the shipped models live).
+pub fn default_models_dir() -> PathBuf {
+    if let Some(dir) = std::env::var_os(MODELS_ENV_VAR).filter(|v| !v.is_empty()) {
+        return PathBuf::from(dir);
+    }
+    let local = PathBuf::from("models");
+    if local.is_dir() {
+        return local;
+    }
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models")
+}

@@ -1,0 +1,6 @@
+//! The one integration test binary of msos. Each submodule tests one area end to end, through
+//! the library's public API or the built `msos` binary. Fixtures live in `tests/data/<area>/`,
+//! each folder with a README saying where its files came from.
+
+mod common;
+mod runtime;

@@ -4,6 +4,7 @@
 //! [`runtime`] finds and loads ONNX Runtime; [`models`] holds the model wrappers, which are the
 //! only code in msos that touches `ort`.
 
+pub mod crop;
 pub mod error;
 pub mod models;
 pub mod runtime;

@@ -5,6 +5,7 @@
 //! only code in msos that touches `ort`.
 
 pub mod crop;
+pub mod detector;
 pub mod error;
 pub mod models;
 pub mod runtime;

@@ -1,0 +1,122 @@
+"""Exports a trained msos network to ONNX with its contract metadata, then checks the export
+with onnxruntime against torch on sample inputs (max abs difference must be <= 1e-4).
+
+    .venv/bin/python scripts/export_onnx.py --checkpoint runs/msos/last.pt --out models/msos.onnx
+
+The I/O contract of each model (names, dtypes, shapes, units) is in models/README.md and is
+checked at load by the Rust wrappers (src/pipeline/models/). Exports use the legacy exporter
+(dynamo=False) at opset 17, which DESIGN §6 measured to be exact with ONNX Runtime.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import subprocess
+import sys
+
+import numpy as np
+import onnx
+import onnxruntime as ort
+import torch
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+import msos_nets as nets  # noqa: E402
+
+CONTRACT_VERSION = 1
+CLASS_NAMES = "bottle,bowl,camera,can,laptop,mug"
+TOLERANCE = 1e-4
+
+
+def git_commit() -> str:
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+class MsosExport(torch.nn.Module):
+    def __init__(self, net):
+        super().__init__()
+        self.net = net
+
+    def forward(self, crop):
+        voxels, z_noce, r_norm, features = self.net(crop)
+        return voxels, z_noce, r_norm, features
+
+
+def build(name: str, meta: dict):
+    crop = meta.get("crop_size", 96)
+    if name == "msos":
+        net = nets.MsosNet(crop, meta.get("voxel_size", 32))
+        spec = dict(inputs=["crop"], outputs=["voxel_logits", "z_noce", "r_norm", "features"],
+                    dynamic={"crop": {0: "batch"}, "voxel_logits": {0: "batch"}, "z_noce": {0: "batch"},
+                             "r_norm": {0: "batch"}, "features": {0: "batch"}},
+                    sample=(torch.randn(2, 4, crop, crop),))
+        return net, MsosExport(net), spec
+    if name == "nocs":
+        net = nets.NocsNet()
+        spec = dict(inputs=["crop"], outputs=["nocs"], dynamic={"crop": {0: "batch"}, "nocs": {0: "batch"}},
+                    sample=(torch.randn(2, 4, crop, crop),))
+        return net, net, spec
+    if name == "detector":
+        net = nets.DetectorNet()
+        h, w = meta["image_height"], meta["image_width"]
+        spec = dict(inputs=["image"], outputs=["logits"],
+                    dynamic={"image": {0: "batch", 2: "height", 3: "width"}, "logits": {0: "batch", 2: "height", 3: "width"}},
+                    sample=(torch.randn(1, 3, h, w),))
+        return net, net, spec
+    raise SystemExit(f"unknown model {name}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--checkpoint", type=pathlib.Path, required=True)
+    ap.add_argument("--out", type=pathlib.Path, required=True)
+    args = ap.parse_args()
+
+    ckpt = torch.load(args.checkpoint, weights_only=False, map_location="cpu")
+    name, meta = ckpt["model_name"], ckpt["meta"]
+    net, wrapper, spec = build(name, meta)
+    net.load_state_dict(ckpt["model"])
+    wrapper.eval()
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = args.out.with_suffix(".tmp.onnx")
+    torch.onnx.export(wrapper, spec["sample"], str(tmp), input_names=spec["inputs"], output_names=spec["outputs"],
+                      dynamic_axes=spec["dynamic"], opset_version=17, dynamo=False, do_constant_folding=True)
+
+    model = onnx.load(str(tmp))
+    props = {
+        "msos.contract": f"{name}/{CONTRACT_VERSION}",
+        "msos.classes": CLASS_NAMES,
+        "msos.train_seed": str(ckpt.get("seed", "")),
+        "msos.train_epochs": str(ckpt.get("epoch", "")),
+        "msos.data_seed": str(meta.get("data_seed", "")),
+        "msos.data_frames": str(meta.get("frames", "")),
+        "msos.commit": git_commit(),
+    }
+    for key in ("crop_size", "crop_margin", "voxel_size", "rgb_mean", "rgb_std", "image_height", "image_width"):
+        if key in meta:
+            value = meta[key]
+            props[f"msos.{key}"] = json.dumps(value) if isinstance(value, (list, dict)) else str(value)
+    onnx.helper.set_model_props(model, props)
+    onnx.checker.check_model(model)
+    onnx.save(model, str(tmp))
+
+    session = ort.InferenceSession(str(tmp), providers=["CPUExecutionProvider"])
+    feeds = {n: t.numpy() for n, t in zip(spec["inputs"], spec["sample"])}
+    got = session.run(spec["outputs"], feeds)
+    with torch.no_grad():
+        want = wrapper(*spec["sample"])
+    want = want if isinstance(want, tuple) else (want,)
+    worst = max(float(np.max(np.abs(g - w.numpy()))) for g, w in zip(got, want))
+    if not worst <= TOLERANCE:
+        tmp.unlink()
+        raise SystemExit(f"export check failed: max |onnxruntime - torch| = {worst:.3g} > {TOLERANCE}")
+    tmp.replace(args.out)
+    print(f"wrote {args.out} ({args.out.stat().st_size / 1e6:.1f} MB), contract {props['msos.contract']}, "
+          f"max |onnxruntime - torch| = {worst:.2e}")
+
+
+if __name__ == "__main__":
+    main()

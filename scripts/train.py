@@ -1,0 +1,197 @@
+"""Trains the msos networks on shards written by `msos crops` (seeded, resumable, logged).
+
+Setup (once, into a project-local venv; torch from PyPI is ~3 GB with its CUDA wheels):
+    python3 -m venv .venv && .venv/bin/pip install torch numpy safetensors onnx onnxruntime==1.32.0
+
+Usage:
+    .venv/bin/python scripts/train.py --model msos     --data DATA/crops --out runs/msos     --epochs 12
+    .venv/bin/python scripts/train.py --model nocs     --data DATA/crops --out runs/nocs     --epochs 12
+    .venv/bin/python scripts/train.py --model detector --data DATA/detector --out runs/detector --epochs 15
+
+Every epoch writes `OUT/last.pt` (model, optimiser, step, RNG states) and appends losses to
+`OUT/log.jsonl`; rerunning the same command resumes from `last.pt`. With 2 cores, train one model
+at a time with nothing else running (another busy process collapses throughput, DESIGN §6).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import pathlib
+import random
+import sys
+import time
+
+import numpy as np
+import torch
+from safetensors.numpy import load_file
+from torch.nn import functional as F
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+import msos_nets as nets  # noqa: E402
+
+LOSS_WEIGHTS = {"voxel": 3.0, "z": 30.0, "r": 30.0, "mesh": 1.0}
+
+
+def load_shards(folder: pathlib.Path, prefix: str) -> tuple[dict[str, np.ndarray], dict]:
+    """Concatenates every `<prefix>_*.safetensors` shard of a folder; returns tensors and the
+    shared metadata (`meta.json`, written by `msos crops`)."""
+    files = sorted(folder.glob(f"{prefix}_*.safetensors"))
+    if not files:
+        raise SystemExit(f"no {prefix}_*.safetensors in {folder}")
+    parts = [load_file(str(f)) for f in files]
+    keys = parts[0].keys()
+    data = {k: np.concatenate([p[k] for p in parts]) for k in keys if not k.startswith("cube_")}
+    meta = json.loads((folder / "meta.json").read_text())
+    return data, meta
+
+
+def seed_everything(seed: int) -> None:
+    random.seed(seed)
+    np.random.seed(seed)
+    torch.manual_seed(seed)
+
+
+def symmetric_targets(nocs: torch.Tensor, steps: int = 12) -> torch.Tensor:
+    """[B,3,H,W] NOCS colours -> [steps,B,3,H,W]: the target rotated about the object y axis."""
+    centred = nocs - 0.5
+    out = []
+    for i in range(steps):
+        rot = nets.rotation_about_y(2 * math.pi * i / steps).to(nocs.dtype)
+        out.append(torch.einsum("ij,bjhw->bihw", rot, centred) + 0.5)
+    return torch.stack(out)
+
+
+def nocs_loss(pred_all: torch.Tensor, target: torch.Tensor, valid: torch.Tensor, class_id: torch.Tensor) -> torch.Tensor:
+    """Mean L1 over valid pixels of the GT class's 3 channels; min over y rotations for the
+    symmetric classes."""
+    b = pred_all.shape[0]
+    idx = (class_id - 1).clamp(min=0)
+    pred = pred_all.view(b, nets.NUM_CLASSES, 3, *pred_all.shape[2:])[torch.arange(b), idx]
+    w = valid.unsqueeze(1)
+    denom = w.sum(dim=(1, 2, 3)).clamp(min=1.0) * 3
+    plain = ((pred - target).abs() * w).sum(dim=(1, 2, 3)) / denom
+    rotated = symmetric_targets(target)
+    sym = ((pred.unsqueeze(0) - rotated).abs() * w.unsqueeze(0)).sum(dim=(2, 3, 4)) / denom.unsqueeze(0)
+    sym = sym.min(dim=0).values
+    is_sym = torch.zeros_like(plain, dtype=torch.bool)
+    for c in nets.SYMMETRIC_CLASS_IDS:
+        is_sym |= class_id == c
+    return torch.where(is_sym, sym, plain).mean()
+
+
+def msos_loss(model, batch):
+    voxels, log_z, log_r, _ = model.forward_raw(batch["input"])
+    target_vox = batch["voxels"].float()
+    l_vox = F.binary_cross_entropy_with_logits(voxels, target_vox)
+    l_z = F.smooth_l1_loss(log_z, torch.log(batch["z_noce"] / nets.Z_NOCE_REF), beta=0.05)
+    l_r = F.smooth_l1_loss(log_r, torch.log(batch["r_norm"] / nets.R_NORM_REF), beta=0.05)
+    total = LOSS_WEIGHTS["voxel"] * l_vox + LOSS_WEIGHTS["z"] * l_z + LOSS_WEIGHTS["r"] * l_r
+    return total, {"voxel": l_vox.item(), "z": l_z.item(), "r": l_r.item()}
+
+
+def nocs_step_loss(model, batch):
+    pred = model(batch["input"])
+    loss = nocs_loss(pred, batch["nocs"], batch["nocs_valid"].float(), batch["class_id"])
+    return loss, {"nocs": loss.item()}
+
+
+def detector_loss(model, batch):
+    logits = model(batch["image"])
+    labels = batch["labels"].long()
+    l_cls = F.cross_entropy(logits[:, : nets.NUM_CLASSES + 1], labels)
+    l_edge = F.binary_cross_entropy_with_logits(logits[:, nets.NUM_CLASSES + 1], batch["boundary"].float(), pos_weight=torch.tensor(3.0))
+    return l_cls + l_edge, {"class": l_cls.item(), "boundary": l_edge.item()}
+
+
+MODELS = {
+    "msos": ("crops", lambda meta: nets.MsosNet(meta["crop_size"], meta["voxel_size"]), msos_loss,
+             ["input", "voxels", "z_noce", "r_norm"]),
+    "nocs": ("crops", lambda meta: nets.NocsNet(), nocs_step_loss, ["input", "nocs", "nocs_valid", "class_id"]),
+    "detector": ("detector", lambda meta: nets.DetectorNet(), detector_loss, ["image", "labels", "boundary"]),
+}
+
+
+def to_batch(data: dict[str, np.ndarray], keys: list[str], idx: np.ndarray) -> dict[str, torch.Tensor]:
+    batch = {}
+    for k in keys:
+        a = data[k][idx]
+        t = torch.from_numpy(np.ascontiguousarray(a))
+        if t.dtype == torch.float32 and t.dim() == 4:
+            t = t.contiguous(memory_format=torch.channels_last)
+        batch[k] = t
+    return batch
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--model", choices=sorted(MODELS), required=True)
+    ap.add_argument("--data", type=pathlib.Path, required=True, help="folder of shards written by `msos crops`")
+    ap.add_argument("--out", type=pathlib.Path, required=True)
+    ap.add_argument("--epochs", type=int, default=12)
+    ap.add_argument("--batch", type=int, default=32)
+    ap.add_argument("--lr", type=float, default=2e-3)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--max-minutes", type=float, default=0.0, help="stop (resumably) after this long; 0 = no limit")
+    args = ap.parse_args()
+
+    torch.set_num_threads(args.threads)
+    seed_everything(args.seed)
+    prefix, make, loss_fn, keys = MODELS[args.model]
+    data, meta = load_shards(args.data, prefix)
+    n = len(data[keys[0]])
+    model = make(meta).to(memory_format=torch.channels_last)
+    opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=1e-4)
+    steps_per_epoch = max(1, n // args.batch)
+    total_steps = steps_per_epoch * args.epochs
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=args.lr, total_steps=total_steps, pct_start=0.1)
+    args.out.mkdir(parents=True, exist_ok=True)
+    ckpt_path = args.out / "last.pt"
+    epoch = 0
+    if ckpt_path.exists():
+        ckpt = torch.load(ckpt_path, weights_only=False)
+        model.load_state_dict(ckpt["model"])
+        opt.load_state_dict(ckpt["optimizer"])
+        sched.load_state_dict(ckpt["scheduler"])
+        epoch = ckpt["epoch"]
+        random.setstate(ckpt["py_rng"])
+        np.random.set_state(ckpt["np_rng"])
+        torch.set_rng_state(ckpt["torch_rng"])
+        print(f"resumed {args.model} at epoch {epoch}")
+    print(f"{args.model}: {n} samples, {nets.count_parameters(model)} parameters, {steps_per_epoch} steps/epoch")
+    started = time.time()
+    log = (args.out / "log.jsonl").open("a")
+    while epoch < args.epochs:
+        model.train()
+        order = np.random.permutation(n)
+        sums: dict[str, float] = {}
+        t0 = time.time()
+        for step in range(steps_per_epoch):
+            idx = np.sort(order[step * args.batch:(step + 1) * args.batch])
+            batch = to_batch(data, keys, idx)
+            loss, parts = loss_fn(model, batch)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            sched.step()
+            for k, v in {"loss": loss.item(), **parts}.items():
+                sums[k] = sums.get(k, 0.0) + v
+        epoch += 1
+        rate = steps_per_epoch * args.batch / (time.time() - t0)
+        record = {"epoch": epoch, "samples_per_s": round(rate, 1), **{k: v / steps_per_epoch for k, v in sums.items()}}
+        log.write(json.dumps(record) + "\n")
+        log.flush()
+        print(json.dumps(record), flush=True)
+        torch.save({"model": model.state_dict(), "optimizer": opt.state_dict(), "scheduler": sched.state_dict(),
+                    "epoch": epoch, "py_rng": random.getstate(), "np_rng": np.random.get_state(),
+                    "torch_rng": torch.get_rng_state(), "meta": meta, "seed": args.seed,
+                    "model_name": args.model}, ckpt_path.with_suffix(".tmp"))
+        ckpt_path.with_suffix(".tmp").replace(ckpt_path)
+        if args.max_minutes and (time.time() - started) / 60 > args.max_minutes:
+            print(f"stopping after {args.max_minutes} min; rerun the same command to resume")
+            break
+
+
+if __name__ == "__main__":
+    main()

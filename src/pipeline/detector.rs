@@ -1,0 +1,335 @@
+//! The detector's input tensor, its training labels, and the post-processing that turns its
+//! per-pixel output into detections — each written once, for training (`msos crops`) and
+//! inference alike.
+//!
+//! The detector is a semantic segmenter (see `scripts/msos_nets.py::DetectorNet`): per pixel, 7
+//! class logits (0 = background, 1..6 = categories) and one instance-boundary logit. Instances
+//! are the connected components (4-connected) of each class after boundary pixels are removed;
+//! the removed pixels then join the component of their class they touch. This separates
+//! touching objects of one class as long as the boundary between them is predicted.
+//!
+//! Input: float32 `[3, H', W']`, the image resized (bilinear, pixel-centre aligned) to the
+//! detector's working size and normalised like the crops ([`super::crop::RGB_MEAN`] /
+//! [`super::crop::RGB_STD`]).
+
+use std::collections::VecDeque;
+
+use super::PipelineError;
+use super::crop::{PixelBox, RGB_MEAN, RGB_STD};
+use crate::dataset::Category;
+
+/// Logit channels of the detector output: 7 classes, then the boundary.
+pub const OUTPUT_CHANNELS: usize = 8;
+const BOUNDARY_CHANNEL: usize = 7;
+
+/// Post-processing settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DetectorConfig {
+    /// Components smaller than this many image pixels are dropped as noise.
+    pub min_area_px: usize,
+    /// A pixel is a boundary pixel when its boundary probability exceeds this.
+    pub boundary_threshold: f32,
+}
+
+impl Default for DetectorConfig {
+    fn default() -> Self {
+        Self { min_area_px: 64, boundary_threshold: 0.5 }
+    }
+}
+
+/// One detected object.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Detection {
+    pub category: Category,
+    /// Mean class probability over the mask, in `[0, 1]`.
+    pub score: f32,
+    pub bbox: PixelBox,
+    /// Row-major, image size.
+    pub mask: Vec<bool>,
+}
+
+/// The detector input for an RGB image (row-major, 3 bytes a pixel), resized to `out_w × out_h`.
+pub fn detector_input(rgb: &[u8], width: u32, height: u32, out_w: usize, out_h: usize) -> Vec<f32> {
+    let plane = out_w * out_h;
+    let mut input = vec![0.0f32; 3 * plane];
+    let (sx, sy) = (width as f64 / out_w as f64, height as f64 / out_h as f64);
+    for j in 0..out_h {
+        let v = ((j as f64 + 0.5) * sy - 0.5).clamp(0.0, height as f64 - 1.0);
+        for i in 0..out_w {
+            let u = ((i as f64 + 0.5) * sx - 0.5).clamp(0.0, width as f64 - 1.0);
+            let colour = bilinear(rgb, width, height, u, v);
+            for c in 0..3 {
+                input[c * plane + j * out_w + i] = (colour[c] / 255.0 - RGB_MEAN[c]) / RGB_STD[c];
+            }
+        }
+    }
+    input
+}
+
+/// Training labels at the detector's working size from an instance map (row-major, image size):
+/// the class of each pixel (0 = background) and the boundary flag (1 where a 4-neighbour belongs
+/// to another object instance). `class_of` gives the class id of an instance id (0 for
+/// background, distractors and unknown ids).
+pub fn detector_labels(
+    instance_ids: &[u8],
+    width: u32,
+    height: u32,
+    out_w: usize,
+    out_h: usize,
+    class_of: impl Fn(u8) -> u8,
+) -> (Vec<u8>, Vec<u8>) {
+    let (sx, sy) = (width as f64 / out_w as f64, height as f64 / out_h as f64);
+    let mut instance = vec![0u8; out_w * out_h];
+    for j in 0..out_h {
+        let row = (((j as f64 + 0.5) * sy - 0.5).round().clamp(0.0, height as f64 - 1.0)) as usize;
+        for i in 0..out_w {
+            let col = (((i as f64 + 0.5) * sx - 0.5).round().clamp(0.0, width as f64 - 1.0)) as usize;
+            let id = instance_ids[row * width as usize + col];
+            // 255 is the NOCS background value; distractors (class 0) count as background.
+            instance[j * out_w + i] = if id != 255 && class_of(id) != 0 { id } else { 0 };
+        }
+    }
+    let classes: Vec<u8> = instance.iter().map(|&id| if id == 0 { 0 } else { class_of(id) }).collect();
+    let mut boundary = vec![0u8; out_w * out_h];
+    for j in 0..out_h {
+        for i in 0..out_w {
+            let id = instance[j * out_w + i];
+            if id == 0 {
+                continue;
+            }
+            let differs = neighbours(i, j, out_w, out_h).any(|(a, b)| {
+                let other = instance[b * out_w + a];
+                other != 0 && other != id
+            });
+            boundary[j * out_w + i] = u8::from(differs);
+        }
+    }
+    (classes, boundary)
+}
+
+/// Turns detector logits `[8, H', W']` into detections on a `width × height` image.
+pub fn detections_from_logits(
+    logits: &[f32],
+    out_w: usize,
+    out_h: usize,
+    width: u32,
+    height: u32,
+    config: &DetectorConfig,
+) -> Result<Vec<Detection>, PipelineError> {
+    let (w, h) = (width as usize, height as usize);
+    let plane = out_w * out_h;
+    if logits.len() != OUTPUT_CHANNELS * plane || plane == 0 || w == 0 || h == 0 {
+        return Err(PipelineError::InvalidInput {
+            model: "detector".to_owned(),
+            problem: format!(
+                "{} logits for a {out_w}x{out_h} output ({OUTPUT_CHANNELS} channels) and a {width}x{height} image",
+                logits.len()
+            ),
+        });
+    }
+    // Per image pixel: most likely class, its probability, and the boundary flag.
+    let mut class = vec![0u8; w * h];
+    let mut prob = vec![0.0f32; w * h];
+    let mut edge = vec![false; w * h];
+    let (sx, sy) = (out_w as f64 / w as f64, out_h as f64 / h as f64);
+    let mut channel = [0.0f32; OUTPUT_CHANNELS];
+    for row in 0..h {
+        let y = ((row as f64 + 0.5) * sy - 0.5).clamp(0.0, out_h as f64 - 1.0);
+        for col in 0..w {
+            let x = ((col as f64 + 0.5) * sx - 0.5).clamp(0.0, out_w as f64 - 1.0);
+            for (c, value) in channel.iter_mut().enumerate() {
+                *value = bilinear_plane(&logits[c * plane..(c + 1) * plane], out_w, out_h, x, y);
+            }
+            let max = channel[..BOUNDARY_CHANNEL].iter().copied().fold(f32::NEG_INFINITY, f32::max);
+            let sum: f32 = channel[..BOUNDARY_CHANNEL].iter().map(|l| (l - max).exp()).sum();
+            let (best, best_logit) = channel[..BOUNDARY_CHANNEL]
+                .iter()
+                .enumerate()
+                .fold((0, f32::NEG_INFINITY), |acc, (c, &l)| if l > acc.1 { (c, l) } else { acc });
+            let k = row * w + col;
+            class[k] = best as u8;
+            prob[k] = (best_logit - max).exp() / sum;
+            edge[k] = sigmoid(channel[BOUNDARY_CHANNEL]) > config.boundary_threshold;
+        }
+    }
+    let components = label_components(&class, &edge, w, h);
+    let mut detections = Vec::new();
+    for pixels in &components {
+        if pixels.len() < config.min_area_px {
+            continue;
+        }
+        let Some(category) = Category::from_class_id(class[pixels[0]]) else { continue };
+        let mut mask = vec![false; w * h];
+        let mut score = 0.0f64;
+        for &k in pixels {
+            mask[k] = true;
+            score += prob[k] as f64;
+        }
+        let Some(bbox) = PixelBox::of_mask(&mask, width) else { continue };
+        detections.push(Detection { category, score: (score / pixels.len() as f64) as f32, bbox, mask });
+    }
+    detections.sort_by(|a, b| b.score.total_cmp(&a.score));
+    Ok(detections)
+}
+
+/// 4-connected components of each non-background class over the non-boundary pixels; boundary
+/// pixels of a class are then given to an adjacent component of the same class (breadth-first).
+fn label_components(class: &[u8], edge: &[bool], w: usize, h: usize) -> Vec<Vec<usize>> {
+    const NONE: usize = usize::MAX;
+    let mut label = vec![NONE; w * h];
+    let mut components: Vec<Vec<usize>> = Vec::new();
+    let mut queue = VecDeque::new();
+    for start in 0..w * h {
+        if class[start] == 0 || edge[start] || label[start] != NONE {
+            continue;
+        }
+        let id = components.len();
+        let mut pixels = vec![start];
+        label[start] = id;
+        queue.push_back(start);
+        while let Some(k) = queue.pop_front() {
+            for (a, b) in neighbours(k % w, k / w, w, h) {
+                let n = b * w + a;
+                if label[n] == NONE && !edge[n] && class[n] == class[start] {
+                    label[n] = id;
+                    pixels.push(n);
+                    queue.push_back(n);
+                }
+            }
+        }
+        components.push(pixels);
+    }
+    // Grow components into the boundary pixels of their own class.
+    let mut frontier: VecDeque<usize> = (0..w * h).filter(|&k| label[k] != NONE).collect();
+    while let Some(k) = frontier.pop_front() {
+        for (a, b) in neighbours(k % w, k / w, w, h) {
+            let n = b * w + a;
+            if label[n] == NONE && edge[n] && class[n] == class[k] {
+                label[n] = label[k];
+                components[label[k]].push(n);
+                frontier.push_back(n);
+            }
+        }
+    }
+    components
+}
+
+fn neighbours(i: usize, j: usize, w: usize, h: usize) -> impl Iterator<Item = (usize, usize)> {
+    let candidates = [(i.wrapping_sub(1), j), (i + 1, j), (i, j.wrapping_sub(1)), (i, j + 1)];
+    candidates.into_iter().filter(move |&(a, b)| a < w && b < h)
+}
+
+fn sigmoid(x: f32) -> f32 {
+    1.0 / (1.0 + (-x).exp())
+}
+
+fn bilinear(rgb: &[u8], width: u32, height: u32, u: f64, v: f64) -> [f32; 3] {
+    let (w, h) = (width as usize, height as usize);
+    let (x0, y0) = (u.floor() as usize, v.floor() as usize);
+    let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
+    let (fx, fy) = ((u - x0 as f64) as f32, (v - y0 as f64) as f32);
+    let mut out = [0.0f32; 3];
+    for c in 0..3 {
+        let at = |x: usize, y: usize| rgb[3 * (y * w + x) + c] as f32;
+        out[c] = (1.0 - fy) * ((1.0 - fx) * at(x0, y0) + fx * at(x1, y0)) + fy * ((1.0 - fx) * at(x0, y1) + fx * at(x1, y1));
+    }
+    out
+}
+
+fn bilinear_plane(plane: &[f32], w: usize, h: usize, x: f64, y: f64) -> f32 {
+    let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+    let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
+    let (fx, fy) = ((x - x0 as f64) as f32, (y - y0 as f64) as f32);
+    let at = |x: usize, y: usize| plane[y * w + x];
+    (1.0 - fy) * ((1.0 - fx) * at(x0, y0) + fx * at(x1, y0)) + fy * ((1.0 - fx) * at(x0, y1) + fx * at(x1, y1))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Logits that say "class c with certainty" on given pixels and background elsewhere.
+    fn logits_for(classes: &[u8], edges: &[bool], w: usize, h: usize) -> Vec<f32> {
+        let plane = w * h;
+        let mut logits = vec![-10.0f32; OUTPUT_CHANNELS * plane];
+        for k in 0..plane {
+            logits[classes[k] as usize * plane + k] = 10.0;
+            logits[BOUNDARY_CHANNEL * plane + k] = if edges[k] { 10.0 } else { -10.0 };
+        }
+        logits
+    }
+
+    #[test]
+    fn touching_instances_of_one_class_are_split_by_the_boundary() {
+        // Two mugs side by side (columns 2..=5 and 6..=9), boundary on columns 5 and 6.
+        let (w, h) = (12usize, 6usize);
+        let mut classes = vec![0u8; w * h];
+        let mut edges = vec![false; w * h];
+        for j in 1..5 {
+            for i in 2..10 {
+                classes[j * w + i] = Category::Mug.class_id();
+                edges[j * w + i] = i == 5 || i == 6;
+            }
+        }
+        let logits = logits_for(&classes, &edges, w, h);
+        let config = DetectorConfig { min_area_px: 1, boundary_threshold: 0.5 };
+        let dets = detections_from_logits(&logits, w, h, w as u32, h as u32, &config).unwrap();
+        assert_eq!(dets.len(), 2, "{dets:?}");
+        let mut boxes: Vec<(f64, f64)> = dets.iter().map(|d| (d.bbox.x_min, d.bbox.x_max)).collect();
+        boxes.sort_by(|a, b| a.0.total_cmp(&b.0));
+        assert_eq!(boxes, vec![(2.0, 5.0), (6.0, 9.0)]);
+        assert!(dets.iter().all(|d| d.category == Category::Mug && d.score > 0.99));
+        assert_eq!(dets.iter().map(|d| d.mask.iter().filter(|m| **m).count()).sum::<usize>(), 32);
+    }
+
+    #[test]
+    fn small_components_are_dropped_and_upsampling_keeps_geometry() {
+        // Logits at half resolution; a 2x2 laptop block becomes a 4x4 block in the image.
+        let (w, h) = (8usize, 8usize);
+        let mut classes = vec![0u8; w * h];
+        for j in 2..4 {
+            for i in 4..6 {
+                classes[j * w + i] = Category::Laptop.class_id();
+            }
+        }
+        classes[7 * w] = Category::Can.class_id(); // one stray pixel
+        let logits = logits_for(&classes, &vec![false; w * h], w, h);
+        let dets = detections_from_logits(&logits, w, h, 16, 16, &DetectorConfig { min_area_px: 8, boundary_threshold: 0.5 }).unwrap();
+        assert_eq!(dets.len(), 1);
+        assert_eq!(dets[0].category, Category::Laptop);
+        let b = dets[0].bbox;
+        assert_eq!((b.x_min, b.y_min, b.x_max, b.y_max), (8.0, 4.0, 11.0, 7.0));
+    }
+
+    #[test]
+    fn labels_mark_boundaries_between_instances_only() {
+        // Instances 1 and 2 touch; instance 3 is a distractor; 255 is background.
+        let (w, h) = (6u32, 2u32);
+        let ids = [1, 1, 2, 2, 255, 3, 1, 1, 2, 2, 255, 3];
+        let class_of = |id: u8| match id {
+            1 => 6,
+            2 => 6,
+            _ => 0,
+        };
+        let (classes, boundary) = detector_labels(&ids, w, h, 6, 2, class_of);
+        assert_eq!(classes, vec![6, 6, 6, 6, 0, 0, 6, 6, 6, 6, 0, 0]);
+        assert_eq!(boundary, vec![0, 1, 1, 0, 0, 0, 0, 1, 1, 0, 0, 0]);
+    }
+
+    #[test]
+    fn input_is_normalised_and_resized() {
+        let (w, h) = (4u32, 2u32);
+        let rgb: Vec<u8> = std::iter::repeat_n([255u8, 0, 128], 8).flatten().collect();
+        let input = detector_input(&rgb, w, h, 2, 1);
+        assert_eq!(input.len(), 6);
+        assert!((input[0] - (1.0 - RGB_MEAN[0]) / RGB_STD[0]).abs() < 1e-6);
+        assert!((input[2] - (0.0 - RGB_MEAN[1]) / RGB_STD[1]).abs() < 1e-6);
+        assert!((input[4] - (128.0 / 255.0 - RGB_MEAN[2]) / RGB_STD[2]).abs() < 1e-6);
+    }
+
+    #[test]
+    fn wrong_logit_length_is_an_error() {
+        let err = detections_from_logits(&[0.0; 10], 2, 2, 4, 4, &DetectorConfig::default()).unwrap_err();
+        assert!(err.to_string().contains("10 logits for a 2x2 output"), "{err}");
+    }
+}

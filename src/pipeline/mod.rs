@@ -9,5 +9,6 @@ pub mod detector;
 pub mod error;
 pub mod models;
 pub mod runtime;
+pub mod targets;
 
 pub use error::PipelineError;

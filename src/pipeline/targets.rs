@@ -1,0 +1,96 @@
+//! The quantities the MSOS network predicts, defined once for training targets and inference.
+//!
+//! * **NOCE depth**: the network sees a crop whose side `H_o` is proportional to the object's
+//!   image size, so it cannot see depth directly; it predicts `z_noce = Z · τ / f`, from which
+//!   `Z = z_noce · f / τ`. `Z` is the camera-frame z of the object centre (its tight-box centre),
+//!   in metres; `τ = H_o / P` (see [`super::crop`]); `f` is [`focal_px`], the mean of `fx` and `fy`
+//!   (the crop is square, so one focal length serves both axes).
+//! * **Normalised radius**: `r_norm = R / Z`, with `R = s / 2` the radius of the object's
+//!   bounding sphere in metres (`s` = metric box diagonal, the NOCS scale).
+//! * **Normalised view frame**: the camera's axes, origin at the object centre, lengths divided
+//!   by `s`: a point of the NOCS object frame maps by the rotation of `camera_from_object` only.
+//!   Voxel targets and predicted meshes live here, on a grid over `[-0.5, 0.5]³`.
+//!   Voxel `(x, y, z)` of an `n³` grid is stored at index `(z·n + y)·n + x`.
+
+use nalgebra::{Point3, Rotation3, Similarity3};
+
+use crate::geometry::Intrinsics;
+
+/// The focal length used by the NOCE depth: `(fx + fy) / 2`, in pixels.
+pub fn focal_px(intrinsics: &Intrinsics) -> f64 {
+    (intrinsics.fx() + intrinsics.fy()) / 2.0
+}
+
+/// `z_noce = Z · τ / f`.
+pub fn z_noce(depth_m: f64, tau: f64, focal_px: f64) -> f64 {
+    depth_m * tau / focal_px
+}
+
+/// `Z = z_noce · f / τ`, in metres.
+pub fn depth_from_z_noce(z_noce: f64, tau: f64, focal_px: f64) -> f64 {
+    z_noce * focal_px / tau
+}
+
+/// `r_norm = R / Z`.
+pub fn r_norm(radius_m: f64, depth_m: f64) -> f64 {
+    radius_m / depth_m
+}
+
+/// `R = r_norm · Z`, in metres.
+pub fn radius_from_r_norm(r_norm: f64, depth_m: f64) -> f64 {
+    r_norm * depth_m
+}
+
+/// The rotation from the NOCS object frame to the normalised view frame (the rotation part of
+/// `camera_from_object`).
+pub fn view_from_object(camera_from_object: &Similarity3<f64>) -> Rotation3<f64> {
+    camera_from_object.isometry.rotation.to_rotation_matrix()
+}
+
+/// Places a mesh vertex of the normalised view frame in the camera frame, for an object whose
+/// centre is at `center_in_camera` and whose bounding-sphere radius is `radius_m`
+/// (the view frame's unit length is the diagonal `s = 2R`).
+pub fn camera_from_view_point(point_in_view: &Point3<f64>, center_in_camera: &Point3<f64>, radius_m: f64) -> Point3<f64> {
+    center_in_camera + point_in_view.coords * (2.0 * radius_m)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn noce_depth_and_radius_round_trip() {
+        let k = Intrinsics::real275();
+        let f = focal_px(&k);
+        assert!((f - (591.0125 + 590.16775) / 2.0).abs() < 1e-12);
+        for &(z, tau) in &[(0.45, 0.7), (1.3, 2.25), (0.9, 1.0)] {
+            let zn = z_noce(z, tau, f);
+            assert!((depth_from_z_noce(zn, tau, f) - z).abs() < 1e-12);
+            let r = 0.11;
+            assert!((radius_from_r_norm(r_norm(r, z), z) - r).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn noce_is_scale_invariant_for_a_projected_object() {
+        // The same object at twice the depth appears half as big: H_o halves, τ halves, and
+        // z_noce stays the same — the quantity the network can see in a crop.
+        let f = 577.5;
+        let (object_m, p) = (0.2, 96.0);
+        let tau_at = |z: f64| (f * object_m / z) * 1.15 / p;
+        let a = z_noce(0.6, tau_at(0.6), f);
+        let b = z_noce(1.2, tau_at(1.2), f);
+        assert!((a - b).abs() < 1e-15);
+    }
+
+    #[test]
+    fn view_frame_uses_rotation_only() {
+        let rotation = nalgebra::UnitQuaternion::from_euler_angles(0.3, -0.2, 1.1);
+        let pose = Similarity3::from_parts(nalgebra::Translation3::new(0.1, 0.2, 0.9), rotation, 0.25);
+        let v = view_from_object(&pose) * Point3::new(0.1, 0.2, -0.3);
+        let via_pose = (pose.transform_point(&Point3::new(0.1, 0.2, -0.3)).coords - pose.isometry.translation.vector) / 0.25;
+        assert!((v.coords - via_pose).norm() < 1e-12);
+        let back = camera_from_view_point(&v, &Point3::new(0.1, 0.2, 0.9), 0.125);
+        assert!((back - pose.transform_point(&Point3::new(0.1, 0.2, -0.3))).norm() < 1e-12);
+    }
+}

@@ -41,17 +41,17 @@ class MsosExport(torch.nn.Module):
         self.net = net
 
     def forward(self, crop):
-        voxels, z_noce, r_norm, features = self.net(crop)
-        return voxels, z_noce, r_norm, features
+        voxels, z_noce, r_norm, _features = self.net(crop)
+        return voxels, z_noce, r_norm
 
 
 def build(name: str, meta: dict):
     crop = meta.get("crop_size", 96)
     if name == "msos":
         net = nets.MsosNet(crop, meta.get("voxel_size", 32))
-        spec = dict(inputs=["crop"], outputs=["voxel_logits", "z_noce", "r_norm", "features"],
+        spec = dict(inputs=["crop"], outputs=["voxel_logits", "z_noce", "r_norm"],
                     dynamic={"crop": {0: "batch"}, "voxel_logits": {0: "batch"}, "z_noce": {0: "batch"},
-                             "r_norm": {0: "batch"}, "features": {0: "batch"}},
+                             "r_norm": {0: "batch"}},
                     sample=(torch.randn(2, 4, crop, crop),))
         return net, MsosExport(net), spec
     if name == "nocs":

@@ -31,6 +31,9 @@ pub enum Dim {
     Fixed(i64),
     /// Must be dynamic (`-1`) in the model; the name is for messages (e.g. `"batch"`).
     Dynamic(&'static str),
+    /// Must be fixed in the model and equal to the integer value of this metadata key (e.g.
+    /// `msos.crop_size`), so the graph and its metadata cannot disagree.
+    Metadata(&'static str),
 }
 
 /// Name, element type and shape of one model input or output.
@@ -114,7 +117,7 @@ impl OnnxModel {
         }
         let mut values = Vec::with_capacity(inputs.len());
         for (spec, array) in self.contract.inputs.iter().zip(inputs) {
-            if !shape_fits(array.shape(), spec.shape) {
+            if !shape_fits(array.shape(), spec.shape, &self.metadata) {
                 return Err(PipelineError::InvalidInput {
                     model: model.to_owned(),
                     problem: format!("input `{}` has shape {:?}, expected {}", spec.name, array.shape(), describe_shape(spec.shape)),
@@ -138,7 +141,7 @@ impl OnnxModel {
                 .try_extract_array::<f32>()
                 .map_err(|err| PipelineError::ort(format!("reading output `{}`", spec.name), err))?
                 .to_owned();
-            if !shape_fits(array.shape(), spec.shape) {
+            if !shape_fits(array.shape(), spec.shape, &self.metadata) {
                 return Err(PipelineError::Contract {
                     path: self.path.clone(),
                     problem: format!("output `{}` has shape {:?}, expected {}", spec.name, array.shape(), describe_shape(spec.shape)),
@@ -216,11 +219,22 @@ fn check_contract(session: &Session, metadata: &BTreeMap<String, String>, contra
     if let Some(key) = contract.required_metadata.iter().find(|k| !metadata.contains_key(**k)) {
         return Err(format!("metadata key `{key}` is missing"));
     }
-    check_outlets("input", session.inputs(), contract.inputs)?;
-    check_outlets("output", session.outputs(), contract.outputs)
+    check_outlets("input", session.inputs(), contract.inputs, metadata)?;
+    check_outlets("output", session.outputs(), contract.outputs, metadata)
 }
 
-fn check_outlets(kind: &str, outlets: &[ort::value::Outlet], specs: &[TensorSpec]) -> Result<(), String> {
+/// The integer value of a metadata key.
+fn metadata_int(metadata: &BTreeMap<String, String>, key: &str) -> Result<i64, String> {
+    let value = metadata.get(key).ok_or_else(|| format!("metadata key `{key}` is missing"))?;
+    value.trim().parse::<i64>().map_err(|_| format!("metadata `{key}` = `{value}` is not an integer"))
+}
+
+fn check_outlets(
+    kind: &str,
+    outlets: &[ort::value::Outlet],
+    specs: &[TensorSpec],
+    metadata: &BTreeMap<String, String>,
+) -> Result<(), String> {
     let names: Vec<&str> = outlets.iter().map(|o| o.name()).collect();
     let expected: Vec<&str> = specs.iter().map(|s| s.name).collect();
     if names != expected {
@@ -233,11 +247,14 @@ fn check_outlets(kind: &str, outlets: &[ort::value::Outlet], specs: &[TensorSpec
             return Err(format!("{kind} `{}` has element type {element_type:?}, expected {:?}", spec.name, spec.element_type));
         }
         let shape = dtype.tensor_shape().map(|s| s.to_vec()).unwrap_or_default();
-        let fits = shape.len() == spec.shape.len()
-            && shape.iter().zip(spec.shape).all(|(&d, want)| match want {
+        let mut fits = shape.len() == spec.shape.len();
+        for (&d, want) in shape.iter().zip(spec.shape) {
+            fits &= match want {
                 Dim::Fixed(n) => d == *n,
                 Dim::Dynamic(_) => d < 0,
-            });
+                Dim::Metadata(key) => d == metadata_int(metadata, key)?,
+            };
+        }
         if !fits {
             return Err(format!("{kind} `{}` has shape {shape:?}, expected {}", spec.name, describe_shape(spec.shape)));
         }
@@ -245,11 +262,13 @@ fn check_outlets(kind: &str, outlets: &[ort::value::Outlet], specs: &[TensorSpec
     Ok(())
 }
 
-fn shape_fits(shape: &[usize], spec: &[Dim]) -> bool {
+fn shape_fits(shape: &[usize], spec: &[Dim], metadata: &BTreeMap<String, String>) -> bool {
     shape.len() == spec.len()
         && shape.iter().zip(spec).all(|(&d, want)| match want {
             Dim::Fixed(n) => i64::try_from(d).is_ok_and(|d| d == *n),
             Dim::Dynamic(_) => true,
+            // Checked against the graph at load; a run must match the same value.
+            Dim::Metadata(key) => metadata_int(metadata, key).is_ok_and(|n| i64::try_from(d).is_ok_and(|d| d == n)),
         })
 }
 
@@ -259,15 +278,64 @@ fn describe_shape(spec: &[Dim]) -> String {
         .map(|d| match d {
             Dim::Fixed(n) => n.to_string(),
             Dim::Dynamic(name) => (*name).to_owned(),
+            Dim::Metadata(key) => format!("{{{key}}}"),
         })
         .collect();
     format!("[{}]", dims.join(", "))
 }
 
-/// Contracts of the models this version of msos can use, by [`ModelContract::id`]. The shipped
-/// models' wrappers register theirs here so `msos doctor` can check any file against them.
+pub mod detector;
+pub mod msos;
+pub mod nocs;
+
+/// Contracts of the models this version of msos can use, by [`ModelContract::id`], so
+/// `msos doctor` can check any file against the contract it claims.
 pub fn known_contracts() -> &'static [&'static ModelContract] {
-    &[]
+    &[&msos::CONTRACT, &nocs::CONTRACT, &detector::CONTRACT]
+}
+
+/// The integer value of a metadata key of a loaded model.
+fn metadata_usize(model: &OnnxModel, key: &str) -> Result<usize, PipelineError> {
+    let value = model.metadata_value(key)?;
+    value.trim().parse::<usize>().map_err(|_| PipelineError::Contract {
+        path: model.path().to_path_buf(),
+        problem: format!("metadata `{key}` = `{value}` is not a size"),
+    })
+}
+
+/// Checks that a model was trained on this binary's preprocessing: the RGB normalisation (all
+/// models) and, where present, the crop margin.
+fn check_preprocessing(model: &OnnxModel) -> Result<(), PipelineError> {
+    use crate::pipeline::crop::{CROP_MARGIN, RGB_MEAN, RGB_STD};
+    let broken = |problem: String| PipelineError::Contract { path: model.path().to_path_buf(), problem };
+    for (key, expected) in [("msos.rgb_mean", RGB_MEAN), ("msos.rgb_std", RGB_STD)] {
+        let text = model.metadata_value(key)?;
+        let values: Vec<f32> = serde_json::from_str(text).map_err(|_| broken(format!("metadata `{key}` = `{text}` is not a list of 3 numbers")))?;
+        if values.len() != 3 || values.iter().zip(expected).any(|(a, b)| (a - b).abs() > 1e-6) {
+            return Err(broken(format!("metadata `{key}` = {values:?}, but this msos normalises with {expected:?}")));
+        }
+    }
+    if let Some(text) = model.metadata().get("msos.crop_margin") {
+        let margin: f64 = text.trim().parse().map_err(|_| broken(format!("metadata `msos.crop_margin` = `{text}` is not a number")))?;
+        if (margin - CROP_MARGIN).abs() > 1e-9 {
+            return Err(broken(format!("trained with crop margin {margin}, but this msos crops with {CROP_MARGIN}")));
+        }
+    }
+    Ok(())
+}
+
+/// Stacks `[4, P, P]` crops into a `[N, 4, P, P]` batch.
+fn stack_crops(crops: &[&[f32]], p: usize, model: &str) -> Result<ndarray::Array4<f32>, PipelineError> {
+    let per = crate::pipeline::crop::INPUT_CHANNELS * p * p;
+    if let Some((i, c)) = crops.iter().enumerate().find(|(_, c)| c.len() != per) {
+        return Err(PipelineError::InvalidInput {
+            model: model.to_owned(),
+            problem: format!("crop {i} has {} values, a {p}x{p} crop has {per}", c.len()),
+        });
+    }
+    let data: Vec<f32> = crops.iter().flat_map(|c| c.iter().copied()).collect();
+    ndarray::Array4::from_shape_vec((crops.len(), crate::pipeline::crop::INPUT_CHANNELS, p, p), data)
+        .map_err(|err| PipelineError::InvalidInput { model: model.to_owned(), problem: err.to_string() })
 }
 
 /// Environment variable naming the models folder (overridden by `--models`).

@@ -86,6 +86,12 @@ def main() -> None:
                       dynamic_axes=spec["dynamic"], opset_version=17, dynamo=False, do_constant_folding=True)
 
     model = onnx.load(str(tmp))
+    if name == "detector":
+        # Shape inference loses the channel count through the final Resize; state it, so the
+        # graph says what the contract requires (8 = 7 classes + boundary).
+        out_dims = model.graph.output[0].type.tensor_type.shape.dim
+        out_dims[1].ClearField("dim_param")
+        out_dims[1].dim_value = nets.NUM_CLASSES + 2
     props = {
         "msos.contract": f"{name}/{CONTRACT_VERSION}",
         "msos.classes": CLASS_NAMES,

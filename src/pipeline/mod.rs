@@ -10,5 +10,6 @@ pub mod error;
 pub mod models;
 pub mod runtime;
 pub mod targets;
+pub mod training;
 
 pub use error::PipelineError;

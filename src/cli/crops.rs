@@ -1,0 +1,184 @@
+//! `msos crops`: training shards for `scripts/train.py`, cut by the inference crop code.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{bail, Context};
+use rayon::prelude::*;
+
+use super::progress::progress_bar;
+use crate::dataset::frame::{read_frame, DepthChoice, GtChoice, ReadOptions};
+use crate::dataset::layout::{list_frames, DatasetSpec};
+use crate::dataset::writer::obj_model_path;
+use crate::geometry::obj::parse_obj;
+use crate::io::atomic::write_atomic;
+use crate::io::shards::Shard;
+use crate::pipeline::crop::{CropConfig, INPUT_CHANNELS, RGB_MEAN, RGB_STD};
+use crate::pipeline::training::{detector_sample, instance_sample, InstanceSample, SampleConfig, Skip};
+
+/// Write training shards (safetensors) from a data set made by `msos synth`.
+///
+/// Per GT instance (MSOS and NOCS networks), `crops_NNNN.safetensors` holds: `input`
+/// f32 [N,4,P,P] (the exact inference crop), `class_id` i64 [N], `voxels` u8 [N,V,V,V]
+/// (normalised view frame), `z_noce` f32 [N], `r_norm` f32 [N], `nocs` u8 [N,3,P,P] (NOCS
+/// colour × 255), `nocs_valid` u8 [N,P,P], and `depth_m`, `radius_m`, `tau`, `focal_px` f32 [N]
+/// for evaluation. Per frame (detector), `detector_NNNN.safetensors` holds `image` f32
+/// [N,3,H,W], `labels` u8 [N,H,W] (class ids) and `boundary` u8 [N,H,W]. `meta.json` records
+/// the preprocessing constants, which the export copies into each model's metadata.
+///
+/// Example:
+///   msos crops data/synth --split train --out data/crops --size 96
+#[derive(Debug, clap::Args)]
+#[command(verbatim_doc_comment)]
+pub struct CropsArgs {
+    /// The data set root (the --out folder of `msos synth`).
+    #[arg(value_name = "DATASET")]
+    pub dataset: PathBuf,
+    /// Split folder name.
+    #[arg(long, default_value = "train")]
+    pub split: String,
+    /// Output folder for the shards and meta.json.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Crop side P in pixels.
+    #[arg(long, default_value_t = 96)]
+    pub size: usize,
+    /// Voxel grid side V.
+    #[arg(long, default_value_t = 32)]
+    pub voxels: usize,
+    /// Detector working size, WIDTHxHEIGHT.
+    #[arg(long, default_value = "320x240")]
+    pub detector_size: String,
+    /// Frames per shard.
+    #[arg(long, default_value_t = 256)]
+    pub frames_per_shard: usize,
+    /// Instances with fewer mask pixels are left out.
+    #[arg(long, default_value_t = 150)]
+    pub min_pixels: usize,
+}
+
+pub fn run(args: CropsArgs) -> anyhow::Result<super::ExitCode> {
+    let (det_w, det_h) = parse_size(&args.detector_size).with_context(|| format!("--detector-size {}", args.detector_size))?;
+    if args.size < 16 || args.size % 16 != 0 {
+        bail!("--size must be a positive multiple of 16 (the networks downsample by 16), got {}", args.size);
+    }
+    if args.voxels == 0 || args.frames_per_shard == 0 {
+        bail!("--voxels and --frames-per-shard must be positive");
+    }
+    let spec = DatasetSpec::synth(&args.dataset, &args.split).with_context(|| format!("data set {}", args.dataset.display()))?;
+    let frames = list_frames(&spec).with_context(|| format!("listing frames of {}", spec.split_dir.display()))?;
+    if frames.is_empty() {
+        bail!("no frames in {}", spec.split_dir.display());
+    }
+    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    let config = SampleConfig { crop: CropConfig::new(args.size), voxel_size: args.voxels, min_pixels: args.min_pixels };
+    let options = ReadOptions { coord: true, depth: DepthChoice::Skip, gt: GtChoice::Required };
+
+    let start = Instant::now();
+    let progress = progress_bar(frames.len() as u64, "frames");
+    let (mut instances, mut skipped) = (0usize, 0usize);
+    for (shard_index, chunk) in frames.chunks(args.frames_per_shard).enumerate() {
+        let per_frame = chunk
+            .par_iter()
+            .map(|id| {
+                let frame = read_frame(&spec, id, &options)?;
+                let mut samples = Vec::new();
+                let mut skips = 0usize;
+                for instance in &frame.instances {
+                    let path = obj_model_path(&args.dataset, &args.split, &instance.model);
+                    let text = std::fs::read_to_string(&path).with_context(|| format!("reading GT mesh {}", path.display()))?;
+                    let mesh = parse_obj(&text).with_context(|| format!("parsing GT mesh {}", path.display()))?;
+                    match instance_sample(&frame, instance, &mesh, &config)? {
+                        Ok(sample) => samples.push(sample),
+                        Err(Skip::TooSmall { .. } | Skip::NoGroundTruth) => skips += 1,
+                    }
+                }
+                let detector = detector_sample(&frame, det_w, det_h);
+                progress.inc(1);
+                anyhow::Ok((samples, skips, detector))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let mut crops: Vec<InstanceSample> = Vec::new();
+        let mut detector = Shard::new();
+        let (mut images, mut labels, mut boundary) = (Vec::new(), Vec::new(), Vec::new());
+        for (samples, skips, det) in per_frame {
+            skipped += skips;
+            crops.extend(samples);
+            images.extend(det.image);
+            labels.extend(det.labels);
+            boundary.extend(det.boundary);
+        }
+        let n = chunk.len();
+        detector.add_f32("image", &[n, 3, det_h, det_w], &images)?;
+        detector.add_u8("labels", &[n, det_h, det_w], &labels)?;
+        detector.add_u8("boundary", &[n, det_h, det_w], &boundary)?;
+        detector.write(&args.out.join(format!("detector_{shard_index:04}.safetensors")))?;
+        instances += crops.len();
+        crops_shard(&crops, &config)?.write(&args.out.join(format!("crops_{shard_index:04}.safetensors")))?;
+    }
+    progress.finish_and_clear();
+
+    let meta = serde_json::json!({
+        "dataset": args.dataset.display().to_string(),
+        "split": args.split,
+        "frames": frames.len(),
+        "instances": instances,
+        "skipped_instances": skipped,
+        "min_pixels": args.min_pixels,
+        "crop_size": args.size,
+        "crop_margin": config.crop.margin,
+        "voxel_size": args.voxels,
+        "rgb_mean": RGB_MEAN,
+        "rgb_std": RGB_STD,
+        "image_width": det_w,
+        "image_height": det_h,
+        "data_seed": read_synth_seed(&args.dataset),
+    });
+    let meta_path = args.out.join("meta.json");
+    write_atomic(&meta_path, serde_json::to_string_pretty(&meta)?.as_bytes()).with_context(|| format!("writing {}", meta_path.display()))?;
+    println!(
+        "wrote {instances} instance crops ({skipped} skipped) and {} detector frames to {} in {:.1} s",
+        frames.len(),
+        args.out.display(),
+        start.elapsed().as_secs_f64()
+    );
+    Ok(super::ExitCode::Success)
+}
+
+fn crops_shard(crops: &[InstanceSample], config: &SampleConfig) -> anyhow::Result<Shard> {
+    let (n, p, v) = (crops.len(), config.crop.size_px, config.voxel_size);
+    let mut shard = Shard::new();
+    let cat_f32 = |f: fn(&InstanceSample) -> &[f32]| crops.iter().flat_map(|c| f(c).iter().copied()).collect::<Vec<f32>>();
+    let cat_u8 = |f: fn(&InstanceSample) -> &[u8]| crops.iter().flat_map(|c| f(c).iter().copied()).collect::<Vec<u8>>();
+    let scalar = |f: fn(&InstanceSample) -> f32| crops.iter().map(f).collect::<Vec<f32>>();
+    shard.add_f32("input", &[n, INPUT_CHANNELS, p, p], &cat_f32(|c| &c.input))?;
+    shard.add_i64("class_id", &[n], &crops.iter().map(|c| i64::from(c.class_id)).collect::<Vec<_>>())?;
+    shard.add_u8("voxels", &[n, v, v, v], &cat_u8(|c| &c.voxels))?;
+    shard.add_u8("nocs", &[n, 3, p, p], &cat_u8(|c| &c.nocs))?;
+    shard.add_u8("nocs_valid", &[n, p, p], &cat_u8(|c| &c.nocs_valid))?;
+    shard.add_f32("z_noce", &[n], &scalar(|c| c.z_noce))?;
+    shard.add_f32("r_norm", &[n], &scalar(|c| c.r_norm))?;
+    shard.add_f32("depth_m", &[n], &scalar(|c| c.depth_m))?;
+    shard.add_f32("radius_m", &[n], &scalar(|c| c.radius_m))?;
+    shard.add_f32("tau", &[n], &scalar(|c| c.tau))?;
+    shard.add_f32("focal_px", &[n], &scalar(|c| c.focal_px))?;
+    Ok(shard)
+}
+
+/// The seed `msos synth` recorded, when it did (for provenance in the models' metadata).
+fn read_synth_seed(root: &std::path::Path) -> serde_json::Value {
+    std::fs::read_to_string(root.join("synth.json"))
+        .ok()
+        .and_then(|text| serde_json::from_str::<serde_json::Value>(&text).ok())
+        .and_then(|v| v.get("seed").cloned())
+        .unwrap_or(serde_json::Value::Null)
+}
+
+fn parse_size(text: &str) -> anyhow::Result<(usize, usize)> {
+    let (w, h) = text.split_once('x').context("expected WIDTHxHEIGHT, e.g. 320x240")?;
+    let (w, h): (usize, usize) = (w.trim().parse().context("width")?, h.trim().parse().context("height")?);
+    if w == 0 || h == 0 || w % 16 != 0 || h % 16 != 0 {
+        bail!("width and height must be positive multiples of 16, got {w}x{h}");
+    }
+    Ok((w, h))
+}

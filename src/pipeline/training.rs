@@ -1,0 +1,162 @@
+//! Training samples, cut by the same code inference uses: one per GT instance for the MSOS and
+//! NOCS networks, one per frame for the detector. `msos crops` writes them into shards.
+//!
+//! Targets (definitions in [`super::targets`]):
+//! * `voxels`: occupancy `V³` of the GT mesh in the normalised view frame: a voxel is occupied
+//!   when its centre is inside the (watertight) mesh ([`crate::geometry::voxel::voxelize`]) **or**
+//!   the surface passes through it. The second rule keeps parts thinner than a voxel (a laptop
+//!   lid, a mug handle) in the target; the surface test samples [`SURFACE_SAMPLES`] points with a
+//!   fixed seed, so targets are deterministic;
+//! * `z_noce`, `r_norm`: from the GT pose's centre depth `Z` and radius `R = s/2`;
+//! * `nocs`: the coord map resampled onto the crop by nearest pixel, as decoded colours
+//!   (`x, y, z` + 0.5) scaled to `0..=255`, with `nocs_valid` = the instance's own mask pixels.
+
+use crate::dataset::Frame;
+use crate::dataset::frame::{FrameInstance, MASK_BACKGROUND};
+use crate::geometry::TriMesh;
+use crate::geometry::voxel::{voxelize, VoxelGrid};
+
+use rand::SeedableRng;
+
+use super::PipelineError;
+use super::crop::{crop_detection, CropConfig, PixelBox};
+use super::detector::{detector_input, detector_labels};
+use super::targets::{focal_px, r_norm, view_from_object, z_noce};
+
+/// Surface points sampled per mesh to mark the voxels the surface passes through.
+pub const SURFACE_SAMPLES: usize = 40_000;
+
+/// Settings of the per-instance samples.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SampleConfig {
+    pub crop: CropConfig,
+    /// Side of the voxel grid.
+    pub voxel_size: usize,
+    /// Instances with fewer mask pixels are skipped (too small to learn from).
+    pub min_pixels: usize,
+}
+
+/// One training sample of the MSOS and NOCS networks.
+#[derive(Debug, Clone, PartialEq)]
+pub struct InstanceSample {
+    pub class_id: u8,
+    /// `[4, P, P]`, exactly the network input at inference.
+    pub input: Vec<f32>,
+    /// `V³`, 0 or 1, index `(z·V + y)·V + x`.
+    pub voxels: Vec<u8>,
+    pub z_noce: f32,
+    pub r_norm: f32,
+    /// `[3, P, P]` NOCS colours × 255.
+    pub nocs: Vec<u8>,
+    /// `[P, P]`, 1 where `nocs` is a pixel of this instance.
+    pub nocs_valid: Vec<u8>,
+    /// For evaluation: centre depth `Z` (m), radius `R` (m), `τ`, focal (px).
+    pub depth_m: f32,
+    pub radius_m: f32,
+    pub tau: f32,
+    pub focal_px: f32,
+}
+
+/// Why an instance gave no sample (not an error: the frame is fine).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Skip {
+    TooSmall { pixels: usize },
+    NoGroundTruth,
+}
+
+/// The sample of one GT instance of a frame, with its GT mesh in the NOCS object frame. The
+/// frame must have been read with coord and GT.
+pub fn instance_sample(frame: &Frame, instance: &FrameInstance, mesh_in_object: &TriMesh, config: &SampleConfig) -> Result<Result<InstanceSample, Skip>, PipelineError> {
+    if instance.pixel_count < config.min_pixels {
+        return Ok(Err(Skip::TooSmall { pixels: instance.pixel_count }));
+    }
+    let Some(gt) = &instance.gt else { return Ok(Err(Skip::NoGroundTruth)) };
+    let invalid = |problem: String| PipelineError::InvalidInput { model: "crops".to_owned(), problem: format!("{}: {problem}", frame.paths.color.display()) };
+    let coord = frame.coord.as_ref().ok_or_else(|| invalid("the frame was read without its coord map".to_owned()))?;
+    let (width, height) = (frame.color.width(), frame.color.height());
+    let ids = frame.mask.as_raw();
+    let mask: Vec<bool> = ids.iter().map(|&id| id == instance.instance_id).collect();
+    let bbox = PixelBox::of_mask(&mask, width).ok_or_else(|| invalid(format!("instance {} has no mask pixels", instance.instance_id)))?;
+    let crop = crop_detection(frame.color.as_raw(), &mask, width, height, &bbox, &config.crop)
+        .ok_or_else(|| invalid(format!("cannot crop instance {}", instance.instance_id)))?;
+
+    let pose = gt.camera_from_object().map_err(|err| invalid(format!("instance {}: GT pose: {err}", instance.instance_id)))?;
+    let depth_m = pose.isometry.translation.vector.z;
+    let radius_m = pose.scaling() / 2.0;
+    let focal = focal_px(&frame.intrinsics);
+    let tau = crop.window.tau();
+
+    let rotation = view_from_object(&pose);
+    let mesh_in_view = mesh_in_object
+        .map_positions(|p| rotation * p)
+        .map_err(|err| invalid(format!("instance {}: mesh: {err}", instance.instance_id)))?;
+    let grid = VoxelGrid::unit_cube(config.voxel_size).map_err(|err| invalid(err.to_string()))?;
+    let mut voxels = voxelize(&mesh_in_view, grid).map_err(|err| invalid(format!("instance {}: voxelize: {err}", instance.instance_id)))?;
+    mark_surface_voxels(&mesh_in_view, &mut voxels).map_err(|err| invalid(format!("instance {}: surface voxels: {err}", instance.instance_id)))?;
+
+    let p = config.crop.size_px;
+    let coord_px: Vec<[u8; 3]> = coord.as_raw().chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+    let nocs_px = crop.window.sample_nearest(&coord_px, width, height, [0, 0, 0]);
+    let ids_px = crop.window.sample_nearest(ids, width, height, MASK_BACKGROUND);
+    let plane = p * p;
+    let mut nocs = vec![0u8; 3 * plane];
+    let mut nocs_valid = vec![0u8; plane];
+    for k in 0..plane {
+        if ids_px[k] == instance.instance_id {
+            let [r, g, b] = nocs_px[k];
+            // Decoded colours (DESIGN §4: z = 1 − B/255), kept at 8-bit precision.
+            nocs[k] = r;
+            nocs[plane + k] = g;
+            nocs[2 * plane + k] = 255 - b;
+            nocs_valid[k] = 1;
+        }
+    }
+    Ok(Ok(InstanceSample {
+        class_id: instance.category.class_id(),
+        input: crop.input,
+        voxels: voxels.occupancy().iter().map(|&o| u8::from(o)).collect(),
+        z_noce: z_noce(depth_m, tau, focal) as f32,
+        r_norm: r_norm(radius_m, depth_m) as f32,
+        nocs,
+        nocs_valid,
+        depth_m: depth_m as f32,
+        radius_m: radius_m as f32,
+        tau: tau as f32,
+        focal_px: focal as f32,
+    }))
+}
+
+/// Marks every voxel that a surface sample of `mesh` falls into.
+fn mark_surface_voxels(mesh: &TriMesh, grid: &mut VoxelGrid) -> Result<(), crate::geometry::GeometryError> {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x5eed);
+    let samples = mesh.sample_surface(SURFACE_SAMPLES, &mut rng)?;
+    let (n, min, size) = (grid.resolution(), grid.min(), grid.voxel_size());
+    for p in &samples.points {
+        let cell = |c: f64, lo: f64| ((c - lo) / size).floor();
+        let (x, y, z) = (cell(p.x, min.x), cell(p.y, min.y), cell(p.z, min.z));
+        let inside = |v: f64| v >= 0.0 && v < n as f64;
+        if inside(x) && inside(y) && inside(z) {
+            grid.set(x as usize, y as usize, z as usize, true);
+        }
+    }
+    Ok(())
+}
+
+/// One training sample of the detector.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DetectorSample {
+    /// `[3, H', W']`.
+    pub image: Vec<f32>,
+    /// `[H', W']` class ids (0 = background).
+    pub labels: Vec<u8>,
+    /// `[H', W']` instance-boundary flags.
+    pub boundary: Vec<u8>,
+}
+
+/// The detector sample of a frame at the working size `width × height`.
+pub fn detector_sample(frame: &Frame, width: usize, height: usize) -> DetectorSample {
+    let (w, h) = (frame.color.width(), frame.color.height());
+    let class_of = |id: u8| frame.instances.iter().find(|i| i.instance_id == id).map_or(0, |i| i.category.class_id());
+    let (labels, boundary) = detector_labels(frame.mask.as_raw(), w, h, width, height, class_of);
+    DetectorSample { image: detector_input(frame.color.as_raw(), w, h, width, height), labels, boundary }
+}

@@ -1,0 +1,170 @@
+//! `msos check-models`: the accuracy of the shipped networks on a validation set, through the
+//! same wrappers and crop code `msos predict` uses (the figures in `models/README.md`).
+
+use std::path::PathBuf;
+
+use anyhow::{bail, Context};
+
+use super::progress::progress_bar;
+use crate::dataset::frame::{read_frame, DepthChoice, GtChoice, ReadOptions};
+use crate::dataset::layout::{list_frames, DatasetSpec};
+use crate::dataset::writer::obj_model_path;
+use crate::eval::networks::{mask_iou, nocs_error, relative_error, spread, voxel_iou, Spread};
+use crate::geometry::obj::parse_obj;
+use crate::io::atomic::write_atomic;
+use crate::pipeline::crop::CropConfig;
+use crate::pipeline::detector::DetectorConfig;
+use crate::pipeline::models::detector::DetectorModel;
+use crate::pipeline::models::msos::MsosModel;
+use crate::pipeline::models::nocs::NocsModel;
+use crate::pipeline::models::default_models_dir;
+use crate::pipeline::runtime::{Runtime, RuntimeConfig};
+use crate::pipeline::targets::{depth_from_z_noce, radius_from_r_norm};
+use crate::pipeline::training::{instance_sample, SampleConfig};
+
+/// Measure the networks' accuracy on a data set made by `msos synth` (use a seed not used for
+/// training): detector mask IoU and recall, depth Z and radius R relative errors, voxel IoU,
+/// symmetry-aware NOCS error. Prints a table and optionally writes JSON.
+///
+/// Example:
+///   msos check-models data/synth_val --split val --json val_metrics.json
+#[derive(Debug, clap::Args)]
+#[command(verbatim_doc_comment)]
+pub struct CheckModelsArgs {
+    /// The data set root (the --out folder of `msos synth`).
+    #[arg(value_name = "DATASET")]
+    pub dataset: PathBuf,
+    #[arg(long, default_value = "val")]
+    pub split: String,
+    /// Folder with msos.onnx, nocs.onnx and detector.onnx (default: the shipped models/).
+    #[arg(long, value_name = "DIR")]
+    pub models: Option<PathBuf>,
+    /// ONNX Runtime library file or folder.
+    #[arg(long, value_name = "PATH")]
+    pub ort_lib: Option<PathBuf>,
+    /// Use at most this many frames.
+    #[arg(long)]
+    pub limit: Option<usize>,
+    /// Write the figures as JSON here.
+    #[arg(long, value_name = "FILE")]
+    pub json: Option<PathBuf>,
+}
+
+#[derive(Debug, Default, serde::Serialize)]
+struct Figures {
+    frames: usize,
+    gt_instances: usize,
+    detections: usize,
+    detector_recall_at_iou50: f64,
+    detector_precision_at_iou50: f64,
+    detector_mean_best_mask_iou: f64,
+    depth_rel_error: Option<Spread>,
+    radius_rel_error: Option<Spread>,
+    voxel_iou_mean: f64,
+    nocs_error_mean: f64,
+    evaluated_instances: usize,
+}
+
+pub fn run(args: CheckModelsArgs) -> anyhow::Result<super::ExitCode> {
+    let runtime = Runtime::global(&RuntimeConfig { library_path: args.ort_lib.clone(), threads: None })?;
+    let dir = args.models.clone().unwrap_or_else(default_models_dir);
+    let msos = MsosModel::load(runtime, &dir.join("msos.onnx"))?;
+    let nocs = NocsModel::load(runtime, &dir.join("nocs.onnx"))?;
+    let detector = DetectorModel::load(runtime, &dir.join("detector.onnx"))?;
+    if msos.crop_size() != nocs.crop_size() {
+        bail!("msos.onnx takes {} px crops but nocs.onnx takes {} px", msos.crop_size(), nocs.crop_size());
+    }
+    let spec = DatasetSpec::synth(&args.dataset, &args.split).with_context(|| format!("data set {}", args.dataset.display()))?;
+    let mut frames = list_frames(&spec)?;
+    if let Some(limit) = args.limit {
+        frames.truncate(limit);
+    }
+    if frames.is_empty() {
+        bail!("no frames in {}", spec.split_dir.display());
+    }
+    let config = SampleConfig { crop: CropConfig::new(msos.crop_size()), voxel_size: msos.voxel_size(), min_pixels: 150 };
+    let options = ReadOptions { coord: true, depth: DepthChoice::Skip, gt: GtChoice::Required };
+
+    let mut figures = Figures { frames: frames.len(), ..Figures::default() };
+    let (mut found, mut true_dets, mut best_ious) = (0usize, 0usize, Vec::new());
+    let (mut z_err, mut r_err, mut vox, mut noc) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let progress = progress_bar(frames.len() as u64, "frames");
+    for id in &frames {
+        let frame = read_frame(&spec, id, &options)?;
+        let (w, h) = (frame.color.width(), frame.color.height());
+        let detections = detector.detect(frame.color.as_raw(), w, h, &DetectorConfig::default())?;
+        figures.detections += detections.len();
+        let ids = frame.mask.as_raw();
+        let gt_masks: Vec<Vec<bool>> = frame.instances.iter().map(|i| ids.iter().map(|&m| m == i.instance_id).collect()).collect();
+        for (instance, gt_mask) in frame.instances.iter().zip(&gt_masks) {
+            figures.gt_instances += 1;
+            let best = detections
+                .iter()
+                .filter(|d| d.category == instance.category)
+                .filter_map(|d| mask_iou(&d.mask, gt_mask))
+                .fold(0.0, f64::max);
+            best_ious.push(best);
+            found += usize::from(best >= 0.5);
+        }
+        for d in &detections {
+            let hit = frame.instances.iter().zip(&gt_masks).any(|(i, m)| i.category == d.category && mask_iou(&d.mask, m).is_some_and(|iou| iou >= 0.5));
+            true_dets += usize::from(hit);
+        }
+
+        let mut samples = Vec::new();
+        for instance in &frame.instances {
+            let path = obj_model_path(&args.dataset, &args.split, &instance.model);
+            let text = std::fs::read_to_string(&path).with_context(|| format!("reading GT mesh {}", path.display()))?;
+            let mesh = parse_obj(&text).with_context(|| format!("parsing GT mesh {}", path.display()))?;
+            if let Ok(sample) = instance_sample(&frame, instance, &mesh, &config)? {
+                samples.push((instance.category, sample));
+            }
+        }
+        if !samples.is_empty() {
+            let crops: Vec<&[f32]> = samples.iter().map(|(_, s)| s.input.as_slice()).collect();
+            let categories: Vec<_> = samples.iter().map(|(c, _)| *c).collect();
+            let outputs = msos.predict(&crops)?;
+            let nocs_out = nocs.predict(&crops, &categories)?;
+            for (((category, sample), out), nocs_pred) in samples.iter().zip(&outputs).zip(&nocs_out) {
+                let (tau, f) = (f64::from(sample.tau), f64::from(sample.focal_px));
+                let z = depth_from_z_noce(out.z_noce, tau, f);
+                z_err.push(relative_error(z, f64::from(sample.depth_m)));
+                r_err.push(relative_error(radius_from_r_norm(out.r_norm, z), f64::from(sample.radius_m)));
+                if let Some(iou) = voxel_iou(&out.voxel_logits, &sample.voxels) {
+                    vox.push(iou);
+                }
+                let gt: Vec<f32> = sample.nocs.iter().map(|&v| f32::from(v) / 255.0).collect();
+                let valid: Vec<bool> = sample.nocs_valid.iter().map(|&v| v != 0).collect();
+                if let Some(e) = nocs_error(nocs_pred, &gt, &valid, category.is_symmetric()) {
+                    noc.push(e);
+                }
+            }
+        }
+        progress.inc(1);
+    }
+    progress.finish_and_clear();
+    let mean = |v: &[f64]| if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 };
+    figures.detector_recall_at_iou50 = found as f64 / figures.gt_instances.max(1) as f64;
+    figures.detector_precision_at_iou50 = true_dets as f64 / figures.detections.max(1) as f64;
+    figures.detector_mean_best_mask_iou = mean(&best_ious);
+    figures.depth_rel_error = spread(&z_err);
+    figures.radius_rel_error = spread(&r_err);
+    figures.voxel_iou_mean = mean(&vox);
+    figures.nocs_error_mean = mean(&noc);
+    figures.evaluated_instances = z_err.len();
+
+    let show = |s: &Option<Spread>| s.map_or("n/a".to_owned(), |s| format!("median {:.3}, p90 {:.3}", s.median, s.p90));
+    println!("| metric | value |\n|---|---|");
+    println!("| frames / GT instances / detections | {} / {} / {} |", figures.frames, figures.gt_instances, figures.detections);
+    println!("| detector recall at mask IoU 0.5 | {:.3} |", figures.detector_recall_at_iou50);
+    println!("| detector precision at mask IoU 0.5 | {:.3} |", figures.detector_precision_at_iou50);
+    println!("| detector mean best mask IoU per GT | {:.3} |", figures.detector_mean_best_mask_iou);
+    println!("| depth Z relative error ({} crops) | {} |", figures.evaluated_instances, show(&figures.depth_rel_error));
+    println!("| radius R relative error | {} |", show(&figures.radius_rel_error));
+    println!("| voxel IoU (mean) | {:.3} |", figures.voxel_iou_mean);
+    println!("| NOCS error, symmetry-aware (mean) | {:.4} |", figures.nocs_error_mean);
+    if let Some(path) = &args.json {
+        write_atomic(path, serde_json::to_string_pretty(&figures)?.as_bytes()).with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(super::ExitCode::Success)
+}

@@ -92,7 +92,9 @@ def msos_loss(model, batch):
 
 def nocs_step_loss(model, batch):
     pred = model(batch["input"])
-    loss = nocs_loss(pred, batch["nocs"], batch["nocs_valid"].float(), batch["class_id"])
+    # `msos crops` stores NOCS colours (already decoded, z flip included) as 8-bit values.
+    target = batch["nocs"].float() / 255.0
+    loss = nocs_loss(pred, target, batch["nocs_valid"].float(), batch["class_id"])
     return loss, {"nocs": loss.item()}
 
 
@@ -141,7 +143,10 @@ def main() -> None:
     prefix, make, loss_fn, keys = MODELS[args.model]
     data, meta = load_shards(args.data, prefix)
     n = len(data[keys[0]])
-    model = make(meta).to(memory_format=torch.channels_last)
+    model = make(meta)
+    if not any(isinstance(m, torch.nn.modules.conv._ConvNd) and m.weight.dim() == 5 for m in model.modules()):
+        # channels_last speeds up 2-D convolutions on CPU; it does not apply to 3-D ones.
+        model = model.to(memory_format=torch.channels_last)
     opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=1e-4)
     steps_per_epoch = max(1, n // args.batch)
     total_steps = steps_per_epoch * args.epochs
@@ -177,6 +182,9 @@ def main() -> None:
             sched.step()
             for k, v in {"loss": loss.item(), **parts}.items():
                 sums[k] = sums.get(k, 0.0) + v
+            if (step + 1) % 50 == 0:
+                rate = (step + 1) * args.batch / (time.time() - t0)
+                print(f"  epoch {epoch + 1} step {step + 1}/{steps_per_epoch} loss {sums['loss'] / (step + 1):.4f} ({rate:.0f} samples/s)", flush=True)
         epoch += 1
         rate = steps_per_epoch * args.batch / (time.time() - t0)
         record = {"epoch": epoch, "samples_per_s": round(rate, 1), **{k: v / steps_per_epoch for k, v in sums.items()}}

@@ -6,7 +6,12 @@
 
 use clap::{Parser, Subcommand};
 
+mod check_models;
+mod crops;
 mod doctor;
+mod eval;
+mod progress;
+mod synth;
 
 /// Process exit codes. Stable: scripts may rely on them.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -45,6 +50,15 @@ pub enum Command {
     /// Check the installation: ONNX Runtime library, shipped models and their contracts,
     /// intrinsics presets.
     Doctor(doctor::DoctorArgs),
+    /// Measure the networks' accuracy on a synthetic validation set.
+    CheckModels(check_models::CheckModelsArgs),
+    /// Write training shards (safetensors) for scripts/train.py from a synthetic data set.
+    Crops(crops::CropsArgs),
+    /// Evaluate pose and size results with the NOCS benchmark (3D IoU AP, pose AP; legacy,
+    /// aabb or oriented IoU), as a table, JSON and plots.
+    Eval(eval::EvalArgs),
+    // Help text: the doc comment of `SynthArgs`.
+    Synth(synth::SynthArgs),
 }
 
 /// Parses the command line, runs the command and returns the exit code. Errors are printed to
@@ -74,5 +88,9 @@ pub fn main() -> std::process::ExitCode {
 fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Doctor(args) => doctor::run(args),
+        Command::CheckModels(args) => check_models::run(args),
+        Command::Crops(args) => crops::run(args),
+        Command::Eval(args) => eval::run(args),
+        Command::Synth(args) => synth::run(args),
     }
 }

@@ -127,7 +127,8 @@ impl Intrinsics {
     /// camera or on its plane), where the pinhole model has no answer.
     pub fn project(&self, point_in_camera: &Point3<f64>) -> Option<Point2<f64>> {
         let z = point_in_camera.z;
-        if !(z > 0.0) {
+        // `z > 0` is false for NaN too, which must not project either.
+        if z.is_nan() || z <= 0.0 {
             return None;
         }
         Some(Point2::new(

@@ -18,4 +18,7 @@ pub enum IoError {
     },
     #[error("{path}: {message}")]
     Invalid { path: PathBuf, message: String },
+    /// Building a glTF binary in memory (no file involved yet).
+    #[error("glTF: {0}")]
+    Gltf(String),
 }

@@ -5,5 +5,9 @@
 
 pub mod atomic;
 pub mod error;
+pub mod glb;
+pub mod shards;
+pub mod intrinsics;
+pub mod png;
 
 pub use error::IoError;

@@ -254,7 +254,7 @@ mod tests {
     #[test]
     fn mask_box_is_tight_and_inclusive() {
         let mut mask = vec![false; 20];
-        mask[5 * 1 + 2] = true; // (2, 1)
+        mask[5 + 2] = true; // (2, 1)
         mask[5 * 3 + 4] = true; // (4, 3)
         let b = PixelBox::of_mask(&mask, 5).unwrap();
         assert_eq!((b.x_min, b.y_min, b.x_max, b.y_max), (2.0, 1.0, 4.0, 3.0));

@@ -1,1 +1,19 @@
-//! placeholder, filled by its issue
+//! Synthetic data in the NOCS layout: procedural meshes of the six categories, tabletop scenes,
+//! and their rendering into colour, depth, mask and NOCS coordinate images with exact ground
+//! truth (what `msos synth` writes).
+//!
+//! Everything random is drawn from an RNG the caller passes in, so a seed fixes the output.
+
+pub mod builder;
+pub mod devices;
+pub mod error;
+pub mod generate;
+pub mod material;
+pub mod render;
+pub mod scene;
+pub mod texture;
+pub mod vessels;
+
+pub use builder::{Part, SynthMesh};
+pub use devices::shape;
+pub use error::SynthError;

@@ -3,4 +3,6 @@
 //! each folder with a README saying where its files came from.
 
 mod common;
+mod eval;
 mod runtime;
+mod synth;

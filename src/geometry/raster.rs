@@ -1,0 +1,356 @@
+//! CPU z-buffer rasterizer: depth, mesh id, triangle id and perspective-correct barycentric
+//! weights per pixel, for one mesh or a scene of several meshes sharing one buffer.
+//!
+//! # Conventions
+//!
+//! * **Sampling**: pixel `(col, row)` is covered when its centre `u = col, v = row` (the
+//!   convention of [`crate::geometry::camera`]) lies inside the projected triangle. Buffers are
+//!   row-major, index `row * width + col`.
+//! * **Fill rule**: top-left (as Direct3D and most GPUs): a centre exactly on an edge belongs to
+//!   the triangle for which that edge is a *top* edge (horizontal, interior below) or a *left*
+//!   edge (interior to its right). Coverage uses vertices snapped to 1/256 px and exact integer
+//!   edge functions, so triangles sharing an edge draw each centre on it exactly once: a
+//!   closed mesh has neither cracks nor double hits.
+//! * **Depth** is the camera-frame `z` in metres (not the ray length). `1/z` is interpolated
+//!   linearly in the image; the z test is strict (`<`), so on exact ties the first drawn wins.
+//! * **Barycentrics** are the perspective-correct weights of the three vertices of
+//!   `mesh.triangles()[triangle_id]`, in that order: the surface point seen at the pixel is
+//!   `Σ wᵢ · pᵢ` in any frame, and so is every attribute that is affine on the triangle.
+//! * **Near plane**: triangles are clipped in the camera frame at `z = near_m`: a triangle that
+//!   crosses it is cut (its visible part drawn, with weights still relative to the original
+//!   triangle) and nothing behind the plane is drawn. A guard band 2^20 px around the image
+//!   clips triangles whose projection would be enormous (only near the near plane).
+//! * **Culling**: off by default. With `cull_back_faces`, triangles whose vertices are not
+//!   counter-clockwise seen from the camera (outward CCW meshes: the far side) are skipped.
+//!
+//! Work is split in two passes: every triangle is clipped and projected once, then horizontal
+//! bands of the image are scan-converted in parallel (rayon), each drawing the triangles that
+//! reach it in mesh order, so the image is the same for any number of threads. The inner loop
+//! steps integer edge functions and f32 planes per pixel, with no allocation per triangle (the
+//! transformed vertices and projected triangles live in scratch vectors that the buffer keeps
+//! between draws). Reuse one buffer ([`RasterBuffer::clear`]) to render many frames: it only
+//! resets the rectangle that was drawn, and it spares the page faults of a fresh allocation.
+
+mod clip;
+mod triangle;
+
+use nalgebra::Similarity3;
+use rayon::prelude::*;
+
+use self::clip::{ClipPlanes, ClipVertex, MAX_POLYGON};
+use self::triangle::{Band, ScreenTriangle, ScreenVertex, draw_triangle};
+use super::{GeometryError, ImageSize, Intrinsics, TriMesh};
+
+/// Mesh id and triangle id of a pixel that no triangle covers.
+pub const NO_HIT: u32 = u32::MAX;
+
+/// Bands smaller than this cost more in repeated triangle setup than they gain in balance.
+const MIN_BAND_ROWS: usize = 16;
+
+/// Largest image side the exact fixed-point edge functions allow.
+const MAX_SIDE_PX: u32 = 1 << 20;
+
+/// Options of [`RasterBuffer::draw`] and [`rasterize`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RasterConfig {
+    /// Triangles are clipped at camera `z = near_m` (metres, finite, > 0). Default 1e-3.
+    pub near_m: f64,
+    /// Skip triangles that face away from the camera (for closed, outward CCW meshes this
+    /// halves the work and does not change the image). Default false.
+    pub cull_back_faces: bool,
+}
+
+impl Default for RasterConfig {
+    fn default() -> Self {
+        Self { near_m: 1e-3, cull_back_faces: false }
+    }
+}
+
+/// What one pixel sees.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Hit {
+    pub depth_m: f32,
+    pub mesh_id: u32,
+    pub triangle_id: u32,
+    pub barycentric: [f32; 3],
+}
+
+/// A z-buffer with per-pixel ids and weights. Empty pixels have depth `f32::INFINITY`, ids
+/// [`NO_HIT`] and weights `[0, 0, 0]`.
+#[derive(Clone)]
+pub struct RasterBuffer {
+    size: ImageSize,
+    depth_m: Vec<f32>,
+    mesh_id: Vec<u32>,
+    triangle_id: Vec<u32>,
+    barycentric: Vec<[f32; 3]>,
+    /// Where draws may have written since the last clear: all that `clear` must reset.
+    dirty: DirtyRect,
+    /// Camera-frame vertices of the mesh being drawn, kept to reuse the allocation.
+    scratch: Vec<CameraVertex>,
+    /// Its projected, clipped triangles, likewise.
+    screen: Vec<ScreenTriangle>,
+}
+
+/// The pixels that draws may have written since the buffer was last cleared (inclusive
+/// bounds; empty when `col0 > col1`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct DirtyRect {
+    col0: usize,
+    col1: usize,
+    row0: usize,
+    row1: usize,
+}
+
+impl DirtyRect {
+    const EMPTY: Self = Self { col0: usize::MAX, col1: 0, row0: usize::MAX, row1: 0 };
+
+    fn include(&mut self, col0: usize, col1: usize, row0: usize, row1: usize) {
+        self.col0 = self.col0.min(col0);
+        self.col1 = self.col1.max(col1);
+        self.row0 = self.row0.min(row0);
+        self.row1 = self.row1.max(row1);
+    }
+
+    fn is_empty(&self) -> bool {
+        self.col0 > self.col1 || self.row0 > self.row1
+    }
+}
+
+/// A mesh vertex in the camera frame, its outcode and (when in front of the near plane) its
+/// projection.
+#[derive(Debug, Clone, Copy, Default)]
+struct CameraVertex {
+    p: [f64; 3],
+    outcode: u8,
+    screen: ScreenVertex,
+}
+
+impl std::fmt::Debug for RasterBuffer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let covered = self.mesh_id.iter().filter(|&&m| m != NO_HIT).count();
+        f.debug_struct("RasterBuffer").field("size", &self.size).field("covered_pixels", &covered).finish()
+    }
+}
+
+impl RasterBuffer {
+    /// An empty buffer.
+    pub fn new(size: ImageSize) -> Self {
+        let n = size.area();
+        Self {
+            size,
+            depth_m: vec![f32::INFINITY; n],
+            mesh_id: vec![NO_HIT; n],
+            triangle_id: vec![NO_HIT; n],
+            barycentric: vec![[0.0; 3]; n],
+            dirty: DirtyRect::EMPTY,
+            scratch: Vec::new(),
+            screen: Vec::new(),
+        }
+    }
+
+    /// Empties the buffer, keeping its allocations: reusing one buffer is much cheaper than a
+    /// new one per frame (fresh pages cost more than the drawing). Only the rectangle that
+    /// draws touched since the last clear is reset.
+    pub fn clear(&mut self) {
+        let d = self.dirty;
+        if d.is_empty() {
+            return;
+        }
+        let width = self.size.width as usize;
+        for row in d.row0..=d.row1 {
+            let span = row * width + d.col0..row * width + d.col1 + 1;
+            self.depth_m[span.clone()].fill(f32::INFINITY);
+            self.mesh_id[span.clone()].fill(NO_HIT);
+            self.triangle_id[span.clone()].fill(NO_HIT);
+            self.barycentric[span].fill([0.0; 3]);
+        }
+        self.dirty = DirtyRect::EMPTY;
+    }
+
+    /// Z-buffers one mesh into the buffer (several meshes share one buffer: a scene).
+    /// Barycentrics are perspective-correct weights of the triangle's vertices in the order of
+    /// `mesh.triangles()[t]`, so an object-frame attribute interpolates as `Σ wᵢ · attrᵢ`.
+    /// Clipped triangles keep weights with respect to the original triangle.
+    ///
+    /// Fails, drawing nothing, when `near_m` is not finite and positive, when the intrinsics
+    /// carry an image size other than the buffer's, when `mesh_id` is [`NO_HIT`], when the
+    /// mesh has `u32::MAX` triangles or more, when an image side exceeds 2^20 px, or when the
+    /// transform makes a vertex non-finite.
+    pub fn draw(
+        &mut self,
+        mesh: &TriMesh,
+        camera_from_object: &Similarity3<f64>,
+        intrinsics: &Intrinsics,
+        mesh_id: u32,
+        config: &RasterConfig,
+    ) -> Result<(), GeometryError> {
+        self.validate(mesh, intrinsics, mesh_id, config)?;
+        let (fx, fy, cx, cy) = (intrinsics.fx(), intrinsics.fy(), intrinsics.cx(), intrinsics.cy());
+        let planes = ClipPlanes::new(fx, fy, cx, cy, self.size.width, self.size.height, config.near_m);
+
+        let m = camera_from_object.to_homogeneous();
+        self.scratch.clear();
+        self.scratch.reserve(mesh.positions().len());
+        for (i, q) in mesh.positions().iter().enumerate() {
+            let p = [0, 1, 2].map(|r| m[(r, 0)] * q.x + m[(r, 1)] * q.y + m[(r, 2)] * q.z + m[(r, 3)]);
+            if !p.iter().all(|c| c.is_finite()) {
+                return Err(GeometryError::NonFinite(format!("vertex {i} in the camera frame")));
+            }
+            let outcode = planes.outcode(&p);
+            let screen = if outcode == 0 { ScreenVertex::project(&p, fx, fy, cx, cy) } else { ScreenVertex::default() };
+            self.scratch.push(CameraVertex { p, outcode, screen });
+        }
+
+        // Pass 1: clip and project every triangle once, in mesh order.
+        let (width, height) = (self.size.width, self.size.height);
+        let cull = config.cull_back_faces;
+        let vertices = &self.scratch;
+        let screen = &mut self.screen;
+        screen.clear();
+        let mut polygon = [ClipVertex::default(); MAX_POLYGON];
+        for (t, tri) in mesh.triangles().iter().enumerate() {
+            let tri_vertices = tri.map(|i| &vertices[i as usize]);
+            let [a, b, c] = tri_vertices;
+            if a.outcode & b.outcode & c.outcode != 0 {
+                continue;
+            }
+            let mask = a.outcode | b.outcode | c.outcode;
+            // t < NO_HIT: checked by `validate`.
+            let triangle_id = t as u32;
+            if mask == 0 {
+                let projected = [a.screen, b.screen, c.screen];
+                screen.extend(ScreenTriangle::new(projected, None, triangle_id, cull, width, height));
+                continue;
+            }
+            let corners = [0, 1, 2].map(|k| {
+                let mut w = [0.0; 3];
+                w[k] = 1.0;
+                ClipVertex { p: tri_vertices[k].p, w }
+            });
+            let n = planes.clip(corners, mask, &mut polygon);
+            if n < 3 {
+                continue;
+            }
+            let projected = |k: usize| ScreenVertex::project(&polygon[k].p, fx, fy, cx, cy);
+            let weights = |k: usize| polygon[k].w.map(|w| w as f32);
+            for k in 1..n - 1 {
+                let fan = [projected(0), projected(k), projected(k + 1)];
+                let w = [weights(0), weights(k), weights(k + 1)];
+                screen.extend(ScreenTriangle::new(fan, Some(w), triangle_id, cull, width, height));
+            }
+        }
+        let Some((row0, row1)) = screen.iter().fold(None, |acc: Option<(i64, i64)>, t| {
+            Some(acc.map_or(t.rows, |(r0, r1)| (r0.min(t.rows.0), r1.max(t.rows.1))))
+        }) else {
+            return Ok(());
+        };
+        let (col0, col1) = screen.iter().fold((i64::MAX, i64::MIN), |(c0, c1), t| (c0.min(t.cols.0), c1.max(t.cols.1)));
+        self.dirty.include(col0 as usize, col1 as usize, row0 as usize, row1 as usize);
+
+        // Pass 2: scan-convert in horizontal bands, in parallel. Each band draws the triangles
+        // in mesh order, so the result does not depend on the number of threads.
+        let w = width as usize;
+        let rows = (row1 - row0 + 1) as usize;
+        let rows_per_band = rows.div_ceil(4 * rayon::current_num_threads()).max(MIN_BAND_ROWS);
+        let range = row0 as usize * w..(row1 as usize + 1) * w;
+        let chunk = rows_per_band * w;
+        let screen = &self.screen;
+        self.depth_m[range.clone()]
+            .par_chunks_mut(chunk)
+            .zip(self.mesh_id[range.clone()].par_chunks_mut(chunk))
+            .zip(self.triangle_id[range.clone()].par_chunks_mut(chunk))
+            .zip(self.barycentric[range].par_chunks_mut(chunk))
+            .enumerate()
+            .for_each(|(i, (((depth_m, mesh_ids), triangle_ids), barycentric))| {
+                let band_row0 = row0 as usize + i * rows_per_band;
+                let band_row1 = (band_row0 + depth_m.len() / w) as i64 - 1;
+                let mut band = Band { width: w, row0: band_row0, depth_m, mesh_id: mesh_ids, triangle_id: triangle_ids, barycentric };
+                for t in screen.iter().filter(|t| t.rows.0 <= band_row1 && t.rows.1 >= band_row0 as i64) {
+                    draw_triangle(&mut band, t, mesh_id);
+                }
+            });
+        Ok(())
+    }
+
+    fn validate(&self, mesh: &TriMesh, intrinsics: &Intrinsics, mesh_id: u32, config: &RasterConfig) -> Result<(), GeometryError> {
+        if !(config.near_m.is_finite() && config.near_m > 0.0) {
+            return Err(GeometryError::InvalidConfig(format!("near_m must be finite and > 0, got {}", config.near_m)));
+        }
+        if let Some(k_size) = intrinsics.size() {
+            if k_size != self.size {
+                return Err(GeometryError::InvalidRaster(format!(
+                    "intrinsics are for {}x{} but the buffer is {}x{}",
+                    k_size.width, k_size.height, self.size.width, self.size.height
+                )));
+            }
+        }
+        if mesh_id == NO_HIT {
+            return Err(GeometryError::InvalidRaster(format!("mesh id {NO_HIT} is reserved for empty pixels")));
+        }
+        if mesh.triangles().len() >= NO_HIT as usize {
+            return Err(GeometryError::InvalidRaster(format!("{} triangles do not fit u32 ids", mesh.triangles().len())));
+        }
+        if self.size.width > MAX_SIDE_PX || self.size.height > MAX_SIDE_PX {
+            return Err(GeometryError::InvalidRaster(format!(
+                "image {}x{} exceeds {MAX_SIDE_PX} px per side",
+                self.size.width, self.size.height
+            )));
+        }
+        Ok(())
+    }
+
+    pub fn size(&self) -> ImageSize {
+        self.size
+    }
+
+    /// Camera-frame depth in metres, `f32::INFINITY` where empty.
+    pub fn depth_m(&self) -> &[f32] {
+        &self.depth_m
+    }
+
+    /// Mesh id per pixel, [`NO_HIT`] where empty.
+    pub fn mesh_id(&self) -> &[u32] {
+        &self.mesh_id
+    }
+
+    /// Triangle index (into the drawn mesh's `triangles()`) per pixel, [`NO_HIT`] where empty.
+    pub fn triangle_id(&self) -> &[u32] {
+        &self.triangle_id
+    }
+
+    /// Perspective-correct vertex weights per pixel (sum 1), `[0, 0, 0]` where empty.
+    pub fn barycentric(&self) -> &[[f32; 3]] {
+        &self.barycentric
+    }
+
+    /// What pixel `(col, row)` sees; `None` when empty or outside the image.
+    pub fn hit(&self, col: u32, row: u32) -> Option<Hit> {
+        if col >= self.size.width || row >= self.size.height {
+            return None;
+        }
+        let i = row as usize * self.size.width as usize + col as usize;
+        (self.mesh_id[i] != NO_HIT).then(|| Hit {
+            depth_m: self.depth_m[i],
+            mesh_id: self.mesh_id[i],
+            triangle_id: self.triangle_id[i],
+            barycentric: self.barycentric[i],
+        })
+    }
+}
+
+/// Rasterizes one mesh (mesh id 0) into a new buffer of `size`.
+pub fn rasterize(
+    mesh: &TriMesh,
+    camera_from_object: &Similarity3<f64>,
+    intrinsics: &Intrinsics,
+    size: ImageSize,
+    config: &RasterConfig,
+) -> Result<RasterBuffer, GeometryError> {
+    let mut buffer = RasterBuffer::new(size);
+    buffer.draw(mesh, camera_from_object, intrinsics, 0, config)?;
+    Ok(buffer)
+}
+
+#[cfg(test)]
+mod tests;

@@ -73,6 +73,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--checkpoint", type=pathlib.Path, required=True)
     ap.add_argument("--out", type=pathlib.Path, required=True)
+    ap.add_argument("--data-seed", help="the `msos synth --seed` of the training data, when the shards do not record it")
     args = ap.parse_args()
 
     ckpt = torch.load(args.checkpoint, weights_only=False, map_location="cpu")
@@ -97,7 +98,7 @@ def main() -> None:
         "msos.classes": CLASS_NAMES,
         "msos.train_seed": str(ckpt.get("seed", "")),
         "msos.train_epochs": str(ckpt.get("epoch", "")),
-        "msos.data_seed": str(meta.get("data_seed", "")),
+        "msos.data_seed": str(meta.get("data_seed") if meta.get("data_seed") is not None else (args.data_seed or "unknown")),
         "msos.data_frames": str(meta.get("frames", "")),
         "msos.commit": git_commit(),
     }

@@ -136,6 +136,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--max-minutes", type=float, default=0.0, help="stop (resumably) after this long; 0 = no limit")
+    ap.add_argument("--init", type=pathlib.Path, help="start from this checkpoint's weights (fine-tuning: new optimiser and schedule)")
     args = ap.parse_args()
 
     torch.set_num_threads(args.threads)
@@ -154,6 +155,9 @@ def main() -> None:
     args.out.mkdir(parents=True, exist_ok=True)
     ckpt_path = args.out / "last.pt"
     epoch = 0
+    if args.init and not ckpt_path.exists():
+        model.load_state_dict(torch.load(args.init, weights_only=False)["model"])
+        print(f"initialised from {args.init}")
     if ckpt_path.exists():
         ckpt = torch.load(ckpt_path, weights_only=False)
         model.load_state_dict(ckpt["model"])

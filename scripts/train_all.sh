@@ -4,7 +4,7 @@
 #
 #   bash scripts/train_all.sh [WORK_DIR]        (default WORK_DIR: ./work)
 #
-# Environment: SCENES / FRAMES (training set size), VAL_SCENES, EPOCHS_* to shorten or lengthen.
+# Environment: SCENES / FRAMES (training set size), VAL_SCENES.
 # Needs the training venv (see scripts/train.py) at .venv/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -25,13 +25,18 @@ $msos synth --out "$work/synth_train" --split train --scenes "$scenes" --frames-
 $msos synth --out "$work/synth_val" --split val --scenes "$val_scenes" --frames-per-scene 4 --seed $val_seed
 $msos crops "$work/synth_train" --split train --out "$work/crops" --size 96
 
-# One model at a time: two training processes on two cores slow each other down tenfold.
-$py scripts/train.py --model msos --data "$work/crops" --out "$work/runs/msos" --epochs "${EPOCHS_MSOS:-14}"
-$py scripts/train.py --model nocs --data "$work/crops" --out "$work/runs/nocs" --epochs "${EPOCHS_NOCS:-10}"
-$py scripts/train.py --model detector --data "$work/crops" --out "$work/runs/detector" --epochs "${EPOCHS_DETECTOR:-12}" --batch 8
+# The shipped msos and nocs models were trained side by side with one thread each (2 cores);
+# a 2-thread process next to anything else slows down many times over (DESIGN §6).
+$py scripts/train.py --model msos --data "$work/crops" --out "$work/runs/msos" --epochs 10 --threads 1 &
+$py scripts/train.py --model nocs --data "$work/crops" --out "$work/runs/nocs" --epochs 8 --threads 1 &
+wait
+# The detector: 10 epochs, then 8 more from those weights with a fresh schedule at lr 1e-3.
+$py scripts/train.py --model detector --data "$work/crops" --out "$work/runs/detector" --epochs 10 --batch 8 --threads 2
+$py scripts/train.py --model detector --data "$work/crops" --out "$work/runs/detector_ft" --epochs 8 --batch 8 --threads 2 \
+  --lr 1e-3 --init "$work/runs/detector/last.pt"
 
-for m in msos nocs detector; do
-  $py scripts/export_onnx.py --checkpoint "$work/runs/$m/last.pt" --out "models/$m.onnx"
-done
+$py scripts/export_onnx.py --checkpoint "$work/runs/msos/last.pt" --out models/msos.onnx --data-seed $train_seed
+$py scripts/export_onnx.py --checkpoint "$work/runs/nocs/last.pt" --out models/nocs.onnx --data-seed $train_seed
+$py scripts/export_onnx.py --checkpoint "$work/runs/detector_ft/last.pt" --out models/detector.onnx --data-seed $train_seed
 $msos check-models "$work/synth_val" --split val --models models --json "$work/val_metrics.json"
 sha256sum models/*.onnx

@@ -50,12 +50,18 @@ pub struct CheckModelsArgs {
     pub json: Option<PathBuf>,
 }
 
+/// Visible pixels from which a GT instance counts as large in the recall breakdown.
+const LARGE_PX: usize = 1000;
+
 #[derive(Debug, Default, serde::Serialize)]
 struct Figures {
     frames: usize,
     gt_instances: usize,
     detections: usize,
     detector_recall_at_iou50: f64,
+    /// Recall over the GT instances with at least [`LARGE_PX`] visible pixels.
+    detector_recall_at_iou50_large: f64,
+    large_gt_instances: usize,
     detector_precision_at_iou50: f64,
     detector_mean_best_mask_iou: f64,
     depth_rel_error: Option<Spread>,
@@ -86,7 +92,7 @@ pub fn run(args: CheckModelsArgs) -> anyhow::Result<super::ExitCode> {
     let options = ReadOptions { coord: true, depth: DepthChoice::Skip, gt: GtChoice::Required };
 
     let mut figures = Figures { frames: frames.len(), ..Figures::default() };
-    let (mut found, mut true_dets, mut best_ious) = (0usize, 0usize, Vec::new());
+    let (mut found, mut found_large, mut true_dets, mut best_ious) = (0usize, 0usize, 0usize, Vec::new());
     let (mut z_err, mut r_err, mut vox, mut noc) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let progress = progress_bar(frames.len() as u64, "frames");
     for id in &frames {
@@ -105,6 +111,10 @@ pub fn run(args: CheckModelsArgs) -> anyhow::Result<super::ExitCode> {
                 .fold(0.0, f64::max);
             best_ious.push(best);
             found += usize::from(best >= 0.5);
+            if instance.pixel_count >= LARGE_PX {
+                figures.large_gt_instances += 1;
+                found_large += usize::from(best >= 0.5);
+            }
         }
         for d in &detections {
             let hit = frame.instances.iter().zip(&gt_masks).any(|(i, m)| i.category == d.category && mask_iou(&d.mask, m).is_some_and(|iou| iou >= 0.5));
@@ -145,6 +155,7 @@ pub fn run(args: CheckModelsArgs) -> anyhow::Result<super::ExitCode> {
     progress.finish_and_clear();
     let mean = |v: &[f64]| if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 };
     figures.detector_recall_at_iou50 = found as f64 / figures.gt_instances.max(1) as f64;
+    figures.detector_recall_at_iou50_large = found_large as f64 / figures.large_gt_instances.max(1) as f64;
     figures.detector_precision_at_iou50 = true_dets as f64 / figures.detections.max(1) as f64;
     figures.detector_mean_best_mask_iou = mean(&best_ious);
     figures.depth_rel_error = spread(&z_err);
@@ -157,6 +168,10 @@ pub fn run(args: CheckModelsArgs) -> anyhow::Result<super::ExitCode> {
     println!("| metric | value |\n|---|---|");
     println!("| frames / GT instances / detections | {} / {} / {} |", figures.frames, figures.gt_instances, figures.detections);
     println!("| detector recall at mask IoU 0.5 | {:.3} |", figures.detector_recall_at_iou50);
+    println!(
+        "| detector recall at mask IoU 0.5, GT ≥ {LARGE_PX} px ({} instances) | {:.3} |",
+        figures.large_gt_instances, figures.detector_recall_at_iou50_large
+    );
     println!("| detector precision at mask IoU 0.5 | {:.3} |", figures.detector_precision_at_iou50);
     println!("| detector mean best mask IoU per GT | {:.3} |", figures.detector_mean_best_mask_iou);
     println!("| depth Z relative error ({} crops) | {} |", figures.evaluated_instances, show(&figures.depth_rel_error));

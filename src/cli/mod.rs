@@ -10,6 +10,7 @@ mod check_models;
 mod crops;
 mod doctor;
 mod eval;
+mod predict;
 mod progress;
 mod synth;
 
@@ -57,6 +58,8 @@ pub enum Command {
     /// Evaluate pose and size results with the NOCS benchmark (3D IoU AP, pose AP; legacy,
     /// aabb or oriented IoU), as a table, JSON and plots.
     Eval(eval::EvalArgs),
+    // Help text: the doc comment of `PredictArgs`.
+    Predict(predict::PredictArgs),
     // Help text: the doc comment of `SynthArgs`.
     Synth(synth::SynthArgs),
 }
@@ -91,6 +94,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::CheckModels(args) => check_models::run(args),
         Command::Crops(args) => crops::run(args),
         Command::Eval(args) => eval::run(args),
+        Command::Predict(args) => predict::run(args),
         Command::Synth(args) => synth::run(args),
     }
 }

@@ -4,10 +4,14 @@
 //! free of I/O and every reader names the file it failed on.
 
 pub mod atomic;
+pub mod detections;
 pub mod error;
 pub mod glb;
 pub mod shards;
 pub mod intrinsics;
+pub mod overlay;
+pub mod photo;
 pub mod png;
+pub mod prediction;
 
 pub use error::IoError;

@@ -4,9 +4,13 @@
 //!
 //! The detector is a semantic segmenter (see `scripts/msos_nets.py::DetectorNet`): per pixel, 7
 //! class logits (0 = background, 1..6 = categories) and one instance-boundary logit. Instances
-//! are the connected components (4-connected) of each class after boundary pixels are removed;
-//! the removed pixels then join the component of their class they touch. This separates
-//! touching objects of one class as long as the boundary between them is predicted.
+//! are the connected components (4-connected) of the foreground (pixels whose most likely class
+//! is not background) after boundary pixels are removed; the removed foreground pixels then join
+//! the component they touch. Each instance takes the category with the highest mean probability
+//! over its pixels, and that mean is its score. Components are formed over the foreground rather
+//! than per class because a segmenter often labels parts of one object with different classes
+//! (a bowl's rim as mug): per-class components would split such an object into several wrong
+//! detections. Touching objects are separated where the boundary between them is predicted.
 //!
 //! Input: float32 `[3, H', W']`, the image resized (bilinear, pixel-centre aligned) to the
 //! detector's working size and normalised like the crops ([`super::crop::RGB_MEAN`] /
@@ -127,9 +131,9 @@ pub fn detections_from_logits(
             ),
         });
     }
-    // Per image pixel: most likely class, its probability, and the boundary flag.
-    let mut class = vec![0u8; w * h];
-    let mut prob = vec![0.0f32; w * h];
+    // Per image pixel: foreground flag, class probabilities, and the boundary flag.
+    let mut foreground = vec![false; w * h];
+    let mut probs = vec![[0.0f32; BOUNDARY_CHANNEL]; w * h];
     let mut edge = vec![false; w * h];
     let (sx, sy) = (out_w as f64 / w as f64, out_h as f64 / h as f64);
     let mut channel = [0.0f32; OUTPUT_CHANNELS];
@@ -141,46 +145,51 @@ pub fn detections_from_logits(
                 *value = bilinear_plane(&logits[c * plane..(c + 1) * plane], out_w, out_h, x, y);
             }
             let max = channel[..BOUNDARY_CHANNEL].iter().copied().fold(f32::NEG_INFINITY, f32::max);
-            let sum: f32 = channel[..BOUNDARY_CHANNEL].iter().map(|l| (l - max).exp()).sum();
-            let (best, best_logit) = channel[..BOUNDARY_CHANNEL]
-                .iter()
-                .enumerate()
-                .fold((0, f32::NEG_INFINITY), |acc, (c, &l)| if l > acc.1 { (c, l) } else { acc });
             let k = row * w + col;
-            class[k] = best as u8;
-            prob[k] = (best_logit - max).exp() / sum;
+            let mut sum = 0.0f32;
+            for c in 0..BOUNDARY_CHANNEL {
+                probs[k][c] = (channel[c] - max).exp();
+                sum += probs[k][c];
+            }
+            probs[k].iter_mut().for_each(|p| *p /= sum);
+            foreground[k] = channel[0] < max;
             edge[k] = sigmoid(channel[BOUNDARY_CHANNEL]) > config.boundary_threshold;
         }
     }
-    let components = label_components(&class, &edge, w, h);
+    let components = label_components(&foreground, &edge, w, h);
     let mut detections = Vec::new();
     for pixels in &components {
         if pixels.len() < config.min_area_px {
             continue;
         }
-        let Some(category) = Category::from_class_id(class[pixels[0]]) else { continue };
+        let mut mean = [0.0f64; BOUNDARY_CHANNEL];
+        for &k in pixels {
+            for c in 1..BOUNDARY_CHANNEL {
+                mean[c] += f64::from(probs[k][c]);
+            }
+        }
+        let (best, total) = (1..BOUNDARY_CHANNEL).fold((1, f64::NEG_INFINITY), |acc, c| if mean[c] > acc.1 { (c, mean[c]) } else { acc });
+        let Some(category) = Category::from_class_id(best as u8) else { continue };
         let mut mask = vec![false; w * h];
-        let mut score = 0.0f64;
         for &k in pixels {
             mask[k] = true;
-            score += prob[k] as f64;
         }
         let Some(bbox) = PixelBox::of_mask(&mask, width) else { continue };
-        detections.push(Detection { category, score: (score / pixels.len() as f64) as f32, bbox, mask });
+        detections.push(Detection { category, score: (total / pixels.len() as f64) as f32, bbox, mask });
     }
     detections.sort_by(|a, b| b.score.total_cmp(&a.score));
     Ok(detections)
 }
 
-/// 4-connected components of each non-background class over the non-boundary pixels; boundary
-/// pixels of a class are then given to an adjacent component of the same class (breadth-first).
-fn label_components(class: &[u8], edge: &[bool], w: usize, h: usize) -> Vec<Vec<usize>> {
+/// 4-connected components of the foreground over the non-boundary pixels; foreground boundary
+/// pixels are then given to an adjacent component (breadth-first).
+fn label_components(foreground: &[bool], edge: &[bool], w: usize, h: usize) -> Vec<Vec<usize>> {
     const NONE: usize = usize::MAX;
     let mut label = vec![NONE; w * h];
     let mut components: Vec<Vec<usize>> = Vec::new();
     let mut queue = VecDeque::new();
     for start in 0..w * h {
-        if class[start] == 0 || edge[start] || label[start] != NONE {
+        if !foreground[start] || edge[start] || label[start] != NONE {
             continue;
         }
         let id = components.len();
@@ -190,7 +199,7 @@ fn label_components(class: &[u8], edge: &[bool], w: usize, h: usize) -> Vec<Vec<
         while let Some(k) = queue.pop_front() {
             for (a, b) in neighbours(k % w, k / w, w, h) {
                 let n = b * w + a;
-                if label[n] == NONE && !edge[n] && class[n] == class[start] {
+                if label[n] == NONE && !edge[n] && foreground[n] {
                     label[n] = id;
                     pixels.push(n);
                     queue.push_back(n);
@@ -199,12 +208,12 @@ fn label_components(class: &[u8], edge: &[bool], w: usize, h: usize) -> Vec<Vec<
         }
         components.push(pixels);
     }
-    // Grow components into the boundary pixels of their own class.
+    // Grow components into the foreground boundary pixels.
     let mut frontier: VecDeque<usize> = (0..w * h).filter(|&k| label[k] != NONE).collect();
     while let Some(k) = frontier.pop_front() {
         for (a, b) in neighbours(k % w, k / w, w, h) {
             let n = b * w + a;
-            if label[n] == NONE && edge[n] && class[n] == class[k] {
+            if label[n] == NONE && edge[n] && foreground[n] {
                 label[n] = label[k];
                 components[label[k]].push(n);
                 frontier.push_back(n);
@@ -280,6 +289,26 @@ mod tests {
         assert_eq!(boxes, vec![(2.0, 5.0), (6.0, 9.0)]);
         assert!(dets.iter().all(|d| d.category == Category::Mug && d.score > 0.99));
         assert_eq!(dets.iter().map(|d| d.mask.iter().filter(|m| **m).count()).sum::<usize>(), 32);
+    }
+
+    #[test]
+    fn an_object_labelled_with_two_classes_is_one_detection_of_the_majority_class() {
+        // A 6x4 bowl whose top row the segmenter calls mug.
+        let (w, h) = (8usize, 6usize);
+        let mut classes = vec![0u8; w * h];
+        for j in 1..5 {
+            for i in 1..7 {
+                classes[j * w + i] = if j == 1 { Category::Mug.class_id() } else { Category::Bowl.class_id() };
+            }
+        }
+        let logits = logits_for(&classes, &vec![false; w * h], w, h);
+        let config = DetectorConfig { min_area_px: 1, boundary_threshold: 0.5 };
+        let dets = detections_from_logits(&logits, w, h, w as u32, h as u32, &config).unwrap();
+        assert_eq!(dets.len(), 1, "{dets:?}");
+        assert_eq!(dets[0].category, Category::Bowl);
+        assert_eq!(dets[0].mask.iter().filter(|m| **m).count(), 24);
+        // 18 of 24 pixels say bowl with certainty: the score is the mean bowl probability.
+        assert!((dets[0].score - 0.75).abs() < 1e-3, "{}", dets[0].score);
     }
 
     #[test]

@@ -24,6 +24,10 @@ pub enum PipelineError {
     /// Inputs given to a model wrapper have the wrong shape or values.
     #[error("invalid input for {model}: {problem}")]
     InvalidInput { model: String, problem: String },
+    /// `msos predict` inputs that do not fit together (image, intrinsics, detections, depth
+    /// points, network outputs), or an output that cannot be encoded.
+    #[error("predict: {0}")]
+    Predict(String),
 }
 
 impl PipelineError {

@@ -8,6 +8,7 @@ pub mod crop;
 pub mod detector;
 pub mod error;
 pub mod models;
+pub mod predict;
 pub mod runtime;
 pub mod targets;
 pub mod training;

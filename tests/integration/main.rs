@@ -4,5 +4,7 @@
 
 mod common;
 mod eval;
+mod predict;
+mod predict_cli;
 mod runtime;
 mod synth;

@@ -30,13 +30,16 @@ $msos crops "$work/synth_train" --split train --out "$work/crops" --size 96
 $py scripts/train.py --model msos --data "$work/crops" --out "$work/runs/msos" --epochs 10 --threads 1 &
 $py scripts/train.py --model nocs --data "$work/crops" --out "$work/runs/nocs" --epochs 8 --threads 1 &
 wait
-# The detector: 10 epochs, then 8 more from those weights with a fresh schedule at lr 1e-3.
+# The detector: 10 epochs, then 8 more from those weights with a fresh schedule at lr 1e-3, then
+# 12 more at lr 5e-4 (each stage was run after looking at the previous one's validation figures).
 $py scripts/train.py --model detector --data "$work/crops" --out "$work/runs/detector" --epochs 10 --batch 8 --threads 2
 $py scripts/train.py --model detector --data "$work/crops" --out "$work/runs/detector_ft" --epochs 8 --batch 8 --threads 2 \
   --lr 1e-3 --init "$work/runs/detector/last.pt"
+$py scripts/train.py --model detector --data "$work/crops" --out "$work/runs/detector_ft2" --epochs 12 --batch 8 --threads 2 \
+  --lr 5e-4 --init "$work/runs/detector_ft/last.pt"
 
 $py scripts/export_onnx.py --checkpoint "$work/runs/msos/last.pt" --out models/msos.onnx --data-seed $train_seed
 $py scripts/export_onnx.py --checkpoint "$work/runs/nocs/last.pt" --out models/nocs.onnx --data-seed $train_seed
-$py scripts/export_onnx.py --checkpoint "$work/runs/detector_ft/last.pt" --out models/detector.onnx --data-seed $train_seed
+$py scripts/export_onnx.py --checkpoint "$work/runs/detector_ft2/last.pt" --out models/detector.onnx --data-seed $train_seed
 $msos check-models "$work/synth_val" --split val --models models --json "$work/val_metrics.json"
 sha256sum models/*.onnx

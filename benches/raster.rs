@@ -49,30 +49,8 @@ fn icosphere(subdivisions: usize) -> TriMesh {
 }
 
 /// UV sphere of radius 1 with 2 · slices · (stacks − 1) triangles.
-fn uv_sphere(slices: usize, stacks: usize) -> TriMesh {
-    let mut p = vec![Point3::new(0.0, 1.0, 0.0)];
-    for i in 1..stacks {
-        let theta = std::f64::consts::PI * i as f64 / stacks as f64;
-        for j in 0..slices {
-            let phi = 2.0 * std::f64::consts::PI * j as f64 / slices as f64;
-            p.push(Point3::new(theta.sin() * phi.cos(), theta.cos(), -theta.sin() * phi.sin()));
-        }
-    }
-    p.push(Point3::new(0.0, -1.0, 0.0));
-    let ring = |i: usize, j: usize| (1 + (i - 1) * slices + j % slices) as u32;
-    let bottom = (p.len() - 1) as u32;
-    let mut t = Vec::new();
-    for j in 0..slices {
-        t.push([0, ring(1, j), ring(1, j + 1)]);
-        t.push([bottom, ring(stacks - 1, j + 1), ring(stacks - 1, j)]);
-    }
-    for i in 1..stacks - 1 {
-        for j in 0..slices {
-            t.push([ring(i, j), ring(i + 1, j), ring(i + 1, j + 1)]);
-            t.push([ring(i, j), ring(i + 1, j + 1), ring(i, j + 1)]);
-        }
-    }
-    TriMesh::new(p, t).unwrap()
+fn uv_sphere(slices: u32, stacks: u32) -> TriMesh {
+    msos::geometry::mesh::uv_sphere(Point3::origin(), 1.0, stacks, slices).unwrap()
 }
 
 /// Radius 0.36 m at 1 m: the silhouette covers about half of a 640×480 CAMERA25 image.

@@ -155,6 +155,39 @@ impl TriMesh {
     }
 }
 
+/// A UV sphere of `radius` about `center`: poles on ±y, `stacks` bands (≥ 2), `slices` sectors
+/// (≥ 3), outward counter-clockwise triangles, `2·slices·(stacks − 1)` of them. Closed and
+/// watertight (a test mesh for rasterizing, voxelizing and benchmarks).
+pub fn uv_sphere(center: Point3<f64>, radius: f64, stacks: u32, slices: u32) -> Result<TriMesh, GeometryError> {
+    if stacks < 2 || slices < 3 || !(radius.is_finite() && radius > 0.0) {
+        return Err(GeometryError::InvalidMesh(format!(
+            "a UV sphere needs stacks >= 2, slices >= 3 and a positive radius (got {stacks}, {slices}, {radius})"
+        )));
+    }
+    let mut positions = vec![center + Vector3::new(0.0, radius, 0.0)];
+    for i in 1..stacks {
+        let theta = std::f64::consts::PI * f64::from(i) / f64::from(stacks);
+        for j in 0..slices {
+            let phi = 2.0 * std::f64::consts::PI * f64::from(j) / f64::from(slices);
+            positions.push(center + radius * Vector3::new(theta.sin() * phi.cos(), theta.cos(), theta.sin() * phi.sin()));
+        }
+    }
+    positions.push(center + Vector3::new(0.0, -radius, 0.0));
+    let south = positions.len() as u32 - 1;
+    let ring = |i: u32, j: u32| 1 + (i - 1) * slices + j % slices;
+    let mut triangles = Vec::new();
+    for j in 0..slices {
+        triangles.push([0, ring(1, j + 1), ring(1, j)]);
+        for i in 1..stacks - 1 {
+            let (a, b, c, d) = (ring(i, j), ring(i, j + 1), ring(i + 1, j + 1), ring(i + 1, j));
+            triangles.push([a, b, c]);
+            triangles.push([a, c, d]);
+        }
+        triangles.push([south, ring(stacks - 1, j), ring(stacks - 1, j + 1)]);
+    }
+    TriMesh::new(positions, triangles)
+}
+
 /// Small meshes with known geometry for the tests of the geometry module.
 #[cfg(test)]
 pub(crate) mod fixtures {
@@ -179,35 +212,9 @@ pub(crate) mod fixtures {
         cuboid(Point3::origin(), Point3::new(side, side, side))
     }
 
-    /// A UV sphere of `radius` about the origin: poles on ±y, `stacks` bands, `slices` sectors,
-    /// outward counter-clockwise triangles.
+    /// A UV sphere of `radius` about the origin (see [`super::uv_sphere`]).
     pub(crate) fn uv_sphere(radius: f64, stacks: u32, slices: u32) -> TriMesh {
-        let mut positions = vec![Point3::new(0.0, radius, 0.0)];
-        for i in 1..stacks {
-            let theta = std::f64::consts::PI * f64::from(i) / f64::from(stacks);
-            for j in 0..slices {
-                let phi = 2.0 * std::f64::consts::PI * f64::from(j) / f64::from(slices);
-                positions.push(Point3::new(
-                    radius * theta.sin() * phi.cos(),
-                    radius * theta.cos(),
-                    radius * theta.sin() * phi.sin(),
-                ));
-            }
-        }
-        positions.push(Point3::new(0.0, -radius, 0.0));
-        let south = positions.len() as u32 - 1;
-        let ring = |i: u32, j: u32| 1 + (i - 1) * slices + j % slices;
-        let mut triangles = Vec::new();
-        for j in 0..slices {
-            triangles.push([0, ring(1, j + 1), ring(1, j)]);
-            for i in 1..stacks - 1 {
-                let (a, b, c, d) = (ring(i, j), ring(i, j + 1), ring(i + 1, j + 1), ring(i + 1, j));
-                triangles.push([a, b, c]);
-                triangles.push([a, c, d]);
-            }
-            triangles.push([south, ring(stacks - 1, j), ring(stacks - 1, j + 1)]);
-        }
-        TriMesh::new(positions, triangles).unwrap()
+        super::uv_sphere(Point3::origin(), radius, stacks, slices).unwrap()
     }
 }
 
@@ -260,6 +267,17 @@ mod tests {
         }
         assert!((mesh.surface_area() - 6.0).abs() < 1e-15);
         assert_eq!(mesh.bounding_box(), Some((Point3::origin(), Point3::new(1.0, 1.0, 1.0))));
+    }
+
+    #[test]
+    fn uv_sphere_is_closed_and_rejects_bad_arguments() {
+        let sphere = super::uv_sphere(Point3::new(1.0, 2.0, 3.0), 0.5, 4, 6).unwrap();
+        assert_eq!(sphere.triangles().len(), 2 * 6 * 3);
+        assert!(sphere.positions().iter().all(|p| ((p - Point3::new(1.0, 2.0, 3.0)).norm() - 0.5).abs() < 1e-12));
+        assert!(super::uv_sphere(Point3::origin(), 1.0, 1, 6).is_err());
+        assert!(super::uv_sphere(Point3::origin(), 1.0, 4, 2).is_err());
+        assert!(super::uv_sphere(Point3::origin(), 0.0, 4, 6).is_err());
+        assert!(super::uv_sphere(Point3::origin(), f64::NAN, 4, 6).is_err());
     }
 
     #[test]

@@ -252,34 +252,6 @@ mod tests {
         TriMesh::new(v.to_vec(), triangles).unwrap()
     }
 
-    /// UV sphere of radius r centred at c, outward counter-clockwise.
-    fn uv_sphere(c: Point3<f64>, r: f64, slices: usize, stacks: usize) -> TriMesh {
-        let mut p = vec![c + nalgebra::Vector3::new(0.0, r, 0.0)];
-        for i in 1..stacks {
-            let theta = std::f64::consts::PI * i as f64 / stacks as f64;
-            for j in 0..slices {
-                let phi = 2.0 * std::f64::consts::PI * j as f64 / slices as f64;
-                p.push(c + r * nalgebra::Vector3::new(theta.sin() * phi.cos(), theta.cos(), -theta.sin() * phi.sin()));
-            }
-        }
-        p.push(c + nalgebra::Vector3::new(0.0, -r, 0.0));
-        let ring = |i: usize, j: usize| (1 + (i - 1) * slices + j % slices) as u32;
-        let bottom = (p.len() - 1) as u32;
-        let mut t = Vec::new();
-        for j in 0..slices {
-            t.push([0, ring(1, j), ring(1, j + 1)]);
-            t.push([bottom, ring(stacks - 1, j + 1), ring(stacks - 1, j)]);
-        }
-        for i in 1..stacks - 1 {
-            for j in 0..slices {
-                let (a, b, c2, d) = (ring(i, j), ring(i, j + 1), ring(i + 1, j + 1), ring(i + 1, j));
-                t.push([a, d, c2]);
-                t.push([a, c2, b]);
-            }
-        }
-        TriMesh::new(p, t).unwrap()
-    }
-
     #[test]
     fn grid_indexing_and_validation() {
         let mut g = VoxelGrid::new(4, Point3::new(1.0, 2.0, 3.0), 0.5).unwrap();
@@ -302,7 +274,7 @@ mod tests {
     #[test]
     fn sphere_matches_analytic_inside_test_away_from_the_surface() {
         let (c, r) = (Point3::new(0.013, -0.02, 0.007), 0.4);
-        let sphere = uv_sphere(c, r, 64, 32);
+        let sphere = crate::geometry::mesh::uv_sphere(c, r, 32, 64).unwrap();
         // Inscribed facets sit at most r(1 − cos(π/32)) ≈ 2e-3 inside the sphere.
         let band = 3e-3;
         for (n, flip) in [(32, false), (17, false), (32, true)] {

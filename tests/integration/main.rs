@@ -3,6 +3,7 @@
 //! each folder with a README saying where its files came from.
 
 mod common;
+mod gltf_validator;
 mod eval;
 mod predict;
 mod predict_cli;

@@ -8,9 +8,8 @@ use anyhow::{bail, Context};
 use super::progress::progress_bar;
 use crate::dataset::frame::{read_frame, DepthChoice, GtChoice, ReadOptions};
 use crate::dataset::layout::{list_frames, DatasetSpec};
-use crate::dataset::writer::obj_model_path;
+use crate::dataset::writer::read_obj_model;
 use crate::eval::networks::{mask_iou, nocs_error, relative_error, spread, voxel_iou, Spread};
-use crate::geometry::obj::parse_obj;
 use crate::io::atomic::write_atomic;
 use crate::pipeline::crop::CropConfig;
 use crate::pipeline::detector::DetectorConfig;
@@ -123,9 +122,7 @@ pub fn run(args: CheckModelsArgs) -> anyhow::Result<super::ExitCode> {
 
         let mut samples = Vec::new();
         for instance in &frame.instances {
-            let path = obj_model_path(&args.dataset, &args.split, &instance.model);
-            let text = std::fs::read_to_string(&path).with_context(|| format!("reading GT mesh {}", path.display()))?;
-            let mesh = parse_obj(&text).with_context(|| format!("parsing GT mesh {}", path.display()))?;
+            let mesh = read_obj_model(&args.dataset, &args.split, &instance.model).context("reading a GT mesh")?;
             if let Ok(sample) = instance_sample(&frame, instance, &mesh, &config)? {
                 samples.push((instance.category, sample));
             }

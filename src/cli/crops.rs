@@ -9,8 +9,7 @@ use rayon::prelude::*;
 use super::progress::progress_bar;
 use crate::dataset::frame::{read_frame, DepthChoice, GtChoice, ReadOptions};
 use crate::dataset::layout::{list_frames, DatasetSpec};
-use crate::dataset::writer::obj_model_path;
-use crate::geometry::obj::parse_obj;
+use crate::dataset::writer::read_obj_model;
 use crate::io::atomic::write_atomic;
 use crate::io::shards::Shard;
 use crate::pipeline::crop::{CropConfig, INPUT_CHANNELS, RGB_MEAN, RGB_STD};
@@ -85,9 +84,7 @@ pub fn run(args: CropsArgs) -> anyhow::Result<super::ExitCode> {
                 let mut samples = Vec::new();
                 let mut skips = 0usize;
                 for instance in &frame.instances {
-                    let path = obj_model_path(&args.dataset, &args.split, &instance.model);
-                    let text = std::fs::read_to_string(&path).with_context(|| format!("reading GT mesh {}", path.display()))?;
-                    let mesh = parse_obj(&text).with_context(|| format!("parsing GT mesh {}", path.display()))?;
+                    let mesh = read_obj_model(&args.dataset, &args.split, &instance.model).context("reading a GT mesh")?;
                     match instance_sample(&frame, instance, &mesh, &config)? {
                         Ok(sample) => samples.push(sample),
                         Err(Skip::TooSmall { .. } | Skip::NoGroundTruth) => skips += 1,

@@ -72,6 +72,13 @@ pub fn obj_model_path(root: &Path, split: &str, model: &str) -> PathBuf {
     root.join("obj_models").join(split).join(format!("{model}.obj"))
 }
 
+/// Reads a synth model's mesh (in the NOCS frame) from [`obj_model_path`].
+pub fn read_obj_model(root: &Path, split: &str, model: &str) -> Result<TriMesh, DatasetError> {
+    let path = obj_model_path(root, split, model);
+    let text = std::fs::read_to_string(&path).map_err(|source| DatasetError::Read { path: path.clone(), source })?;
+    crate::geometry::obj::parse_obj(&text).map_err(|source| DatasetError::Geometry { path, source })
+}
+
 /// Writes a mesh (in the NOCS frame) as OBJ to [`obj_model_path`], creating the folder.
 pub fn write_obj_model(root: &Path, split: &str, model: &str, mesh: &TriMesh) -> Result<PathBuf, DatasetError> {
     let path = obj_model_path(root, split, model);

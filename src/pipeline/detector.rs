@@ -233,23 +233,24 @@ fn sigmoid(x: f32) -> f32 {
 }
 
 fn bilinear(rgb: &[u8], width: u32, height: u32, u: f64, v: f64) -> [f32; 3] {
-    let (w, h) = (width as usize, height as usize);
-    let (x0, y0) = (u.floor() as usize, v.floor() as usize);
-    let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
-    let (fx, fy) = ((u - x0 as f64) as f32, (v - y0 as f64) as f32);
+    let w = width as usize;
     let mut out = [0.0f32; 3];
-    for c in 0..3 {
-        let at = |x: usize, y: usize| rgb[3 * (y * w + x) + c] as f32;
-        out[c] = (1.0 - fy) * ((1.0 - fx) * at(x0, y0) + fx * at(x1, y0)) + fy * ((1.0 - fx) * at(x0, y1) + fx * at(x1, y1));
+    for (c, value) in out.iter_mut().enumerate() {
+        *value = bilinear_clamped(w, height as usize, u, v, |x, y| rgb[3 * (y * w + x) + c] as f32);
     }
     out
 }
 
 fn bilinear_plane(plane: &[f32], w: usize, h: usize, x: f64, y: f64) -> f32 {
+    bilinear_clamped(w, h, x, y, |a, b| plane[b * w + a])
+}
+
+/// Bilinear interpolation of `at(col, row)` on a `w × h` grid at an in-range point `(x, y)`;
+/// the far neighbours are clamped to the last column / row.
+fn bilinear_clamped(w: usize, h: usize, x: f64, y: f64, at: impl Fn(usize, usize) -> f32) -> f32 {
     let (x0, y0) = (x.floor() as usize, y.floor() as usize);
     let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
     let (fx, fy) = ((x - x0 as f64) as f32, (y - y0 as f64) as f32);
-    let at = |x: usize, y: usize| plane[y * w + x];
     (1.0 - fy) * ((1.0 - fx) * at(x0, y0) + fx * at(x1, y0)) + fy * ((1.0 - fx) * at(x0, y1) + fx * at(x1, y1))
 }
 

@@ -165,8 +165,7 @@ fn synth_set_reads_back_exactly() {
         }
         // The meshes on disk are the scene's meshes in the NOCS frame.
         for object in &scene.objects {
-            let path = dir.path().join("obj_models/val").join(format!("{}.obj", object.model));
-            let mesh: TriMesh = msos::geometry::obj::parse_obj(&std::fs::read_to_string(path).unwrap()).unwrap();
+            let mesh: TriMesh = msos::dataset::writer::read_obj_model(dir.path(), "val", &object.model).unwrap();
             assert_eq!(mesh.triangles(), object.shape.mesh.triangles());
             for (a, b) in mesh.positions().iter().zip(object.shape.mesh.positions()) {
                 assert!((a - b).norm() < 1e-9);

@@ -45,6 +45,34 @@ class MsosExport(torch.nn.Module):
         return voxels, z_noce, r_norm
 
 
+class RefineExport(torch.nn.Module):
+    """One mesh per run: the padded neighbour list replaces the training's edge list (same sums)."""
+
+    def __init__(self, net):
+        super().__init__()
+        self.net = net
+
+    def forward(self, crop, verts, nbr, proj):
+        outputs = self.net(crop, verts.unsqueeze(0), proj, lambda h: nets.gather_neighbours(h, nbr))
+        return outputs[-1][0]
+
+
+def sample_mesh_graph() -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """An icosahedron (radius 0.3): vertices [12,3], its edges [30,2], and the neighbour list
+    [12,5] padded with V as src/pipeline/refine.rs builds it."""
+    g = (1 + 5 ** 0.5) / 2
+    v = torch.tensor([[-1, g, 0], [1, g, 0], [-1, -g, 0], [1, -g, 0], [0, -1, g], [0, 1, g], [0, -1, -g], [0, 1, -g],
+                      [g, 0, -1], [g, 0, 1], [-g, 0, -1], [-g, 0, 1]], dtype=torch.float32)
+    v = 0.3 * v / v.norm(dim=1, keepdim=True)
+    d = torch.cdist(v, v)
+    edges = torch.nonzero((d > 1e-6) & (d < d[d > 1e-6].min() * 1.01))
+    edges = edges[edges[:, 0] < edges[:, 1]]
+    rows = [sorted(int(b) for a, b in torch.cat([edges, edges.flip(1)]).tolist() if a == i) for i in range(len(v))]
+    k = max(len(r) for r in rows)
+    nbr = torch.tensor([r + [len(v)] * (k - len(r)) for r in rows], dtype=torch.int64)
+    return v, edges, nbr
+
+
 def build(name: str, meta: dict):
     crop = meta.get("crop_size", 96)
     if name == "msos":
@@ -59,6 +87,14 @@ def build(name: str, meta: dict):
         spec = dict(inputs=["crop"], outputs=["nocs"], dynamic={"crop": {0: "batch"}, "nocs": {0: "batch"}},
                     sample=(torch.randn(2, 4, crop, crop),))
         return net, net, spec
+    if name == "refine":
+        net = nets.RefineNet()
+        verts, _edges, nbr = sample_mesh_graph()
+        proj = torch.tensor([[0.05, -0.1, 0.25, 8.0, 8.0]])
+        spec = dict(inputs=["crop", "verts", "nbr", "proj"], outputs=["verts_refined"],
+                    dynamic={"verts": {0: "vertices"}, "nbr": {0: "vertices", 1: "degree"}, "verts_refined": {0: "vertices"}},
+                    sample=(torch.randn(1, 4, crop, crop), verts, nbr, proj))
+        return net, RefineExport(net), spec
     if name == "detector":
         net = nets.DetectorNet()
         h, w = meta["image_height"], meta["image_width"]
@@ -102,6 +138,8 @@ def main() -> None:
         "msos.data_frames": str(meta.get("frames", "")),
         "msos.commit": git_commit(),
     }
+    if name == "refine":
+        props["msos.refine_stages"] = str(net.stages)
     for key in ("crop_size", "crop_margin", "voxel_size", "rgb_mean", "rgb_std", "image_height", "image_width"):
         if key in meta:
             value = meta[key]
@@ -117,6 +155,14 @@ def main() -> None:
         want = wrapper(*spec["sample"])
     want = want if isinstance(want, tuple) else (want,)
     worst = max(float(np.max(np.abs(g - w.numpy()))) for g, w in zip(got, want))
+    if name == "refine":
+        # The export aggregates with the padded neighbour list, training with index_add over
+        # edges: check the two give the same vertices.
+        crop_in, verts, _nbr, proj = spec["sample"]
+        _v, edges, _n = sample_mesh_graph()
+        with torch.no_grad():
+            trained = net(crop_in, verts.unsqueeze(0), proj, nets.edge_aggregator(edges, len(verts)))[-1][0]
+        worst = max(worst, float(np.max(np.abs(got[0] - trained.numpy()))))
     if not worst <= TOLERANCE:
         tmp.unlink()
         raise SystemExit(f"export check failed: max |onnxruntime - torch| = {worst:.3g} > {TOLERANCE}")

@@ -6,8 +6,9 @@ Inputs are produced by the Rust crop code (`msos crops`), never re-implemented h
 
 * `MsosNet`   crop [N,4,P,P] -> voxel logits [N,V,V,V] (normalised view frame, grid over
               [-0.5,0.5]^3, index [z][y][x]), z_noce [N], r_norm [N], features [N,C,P/8,P/8]
-* `RefineNet` one graph-conv refinement stage of the cubified mesh (Mesh R-CNN style), with
-              image features sampled at the vertices' projections
+* `RefineNet` crop [1,4,P,P], cubified mesh vertices [V,3] (normalised view frame), neighbour
+              list [V,K], crop projection [1,5] -> refined vertices [V,3]: graph-conv stages
+              with image features sampled at the vertices' projections (Mesh R-CNN)
 * `NocsNet`   crop [N,4,P,P] -> NOCS coordinates in [0,1] for each of the 6 classes [N,18,P,P]
 * `DetectorNet` image [N,3,H,W] -> per-pixel class logits (7) + instance-boundary logit [N,8,H,W]
 """
@@ -105,41 +106,85 @@ class MsosNet(nn.Module):
         return voxels, z_noce, r_norm, mid
 
 
-class RefineNet(nn.Module):
-    """One graph-conv refinement stage (Mesh R-CNN): vertex features = image features sampled at
-    the vertex projections (bilinear) ++ positions; three graph convolutions; tanh offsets.
+def project_to_crop(verts: torch.Tensor, proj: torch.Tensor) -> torch.Tensor:
+    """Vertices of the normalised view frame [B,V,3] -> crop coordinates [B,V,2] in grid_sample's
+    convention (align_corners=False). `proj` [B,5] = (ray_x, ray_y, a, gain_x, gain_y) from the
+    Rust `CropProjection` (src/pipeline/refine.rs documents the formula; its tests pin it to the
+    camera projection)."""
+    ray_x, ray_y, a, gain_x, gain_y = (proj[:, i:i + 1] for i in range(5))
+    z = (1.0 + a * verts[..., 2]).clamp(min=1e-3)
+    gx = gain_x * ((ray_x + a * verts[..., 0]) / z - ray_x)
+    gy = gain_y * ((ray_y + a * verts[..., 1]) / z - ray_y)
+    return torch.stack([gx, gy], dim=-1)
 
-    Aggregation over neighbours uses a padded neighbour list `nbr [V, K]` whose padding index is V
-    (an appended zero row), computed by Gather + ReduceSum: exact and fast in ONNX Runtime, unlike
-    the scatter ops that `index_add` exports to (DESIGN §6). Training uses the same formula.
+
+def gather_neighbours(h: torch.Tensor, nbr: torch.Tensor) -> torch.Tensor:
+    """Sum of neighbour features for one mesh: h [V,C], nbr [V,K] padded with V (the appended
+    zero row). Gather + ReduceSum in ONNX: exact and fast (DESIGN §6)."""
+    padded = torch.cat([h, torch.zeros(1, h.shape[1], dtype=h.dtype)], dim=0)
+    return padded[nbr].sum(dim=1)
+
+
+def edge_aggregator(edges: torch.Tensor, count: int):
+    """The same sum for a packed batch in training: edges [E,2] (global vertex indices, each
+    undirected edge once) -> h [count,C] -> [count,C], by index_add both ways."""
+    src = torch.cat([edges[:, 1], edges[:, 0]])
+    dst = torch.cat([edges[:, 0], edges[:, 1]])
+
+    def aggregate(h):
+        return torch.zeros(count, h.shape[1], dtype=h.dtype).index_add(0, dst, h[src])
+    return aggregate
+
+
+class RefineNet(nn.Module):
+    """The graph-conv refinement of the cubified mesh (Mesh R-CNN's mesh head after cubify).
+
+    A light CNN encodes the crop (features at strides 4 and 8). Each of `stages` stages samples
+    them bilinearly at the vertices' crop projections (vert-align), concatenates positions and the
+    previous stage's vertex features, runs three graph convolutions
+    h' = ReLU(W0 h + W1 sum_{j in N(i)} h_j) and moves every vertex by 0.05 tanh(W h) (at most
+    0.05 of the object's diagonal per stage, ~1.6 voxels of 32^3). Returns the vertices after
+    every stage (the loss applies to each, as in Mesh R-CNN).
+
+    `aggregate(h [N,C]) -> [N,C]` is the neighbour sum over the flattened [B*V] vertices
+    (edge_aggregator in training, gather_neighbours in the export: same weights, same sums).
     """
 
-    def __init__(self, feat_channels: int, hidden: int = 96):
+    OFFSET_SCALE = 0.05
+
+    def __init__(self, stages: int = 2, hidden: int = 64, width: int = 16):
         super().__init__()
-        self.inp = nn.Linear(feat_channels + 3, hidden)
-        self.w0 = nn.ModuleList([nn.Linear(hidden, hidden) for _ in range(3)])
-        self.w1 = nn.ModuleList([nn.Linear(hidden, hidden, bias=False) for _ in range(3)])
-        self.out = nn.Linear(hidden, 3)
+        w = width
+        self.enc4 = nn.Sequential(ConvBnRelu(4, w, 2), ConvBnRelu(w, 2 * w, 2), ConvBnRelu(2 * w, 2 * w))  # /4
+        self.enc8 = nn.Sequential(ConvBnRelu(2 * w, 4 * w, 2), ConvBnRelu(4 * w, 4 * w))  # /8
+        feat = 2 * w + 4 * w
+        self.stages = stages
+        self.inp = nn.ModuleList([nn.Linear(feat + 3 + (hidden if i else 0), hidden) for i in range(stages)])
+        self.w0 = nn.ModuleList([nn.ModuleList([nn.Linear(hidden, hidden) for _ in range(3)]) for _ in range(stages)])
+        self.w1 = nn.ModuleList([nn.ModuleList([nn.Linear(hidden, hidden, bias=False) for _ in range(3)]) for _ in range(stages)])
+        self.out = nn.ModuleList([nn.Linear(hidden, 3) for _ in range(stages)])
+        for out in self.out:
+            nn.init.zeros_(out.weight)
+            nn.init.zeros_(out.bias)
 
-    @staticmethod
-    def aggregate(h, nbr):
-        # h [B, V, C]; nbr [B, V, K] with padding index V -> zero row
-        b, v, c = h.shape
-        padded = torch.cat([h, torch.zeros(b, 1, c, dtype=h.dtype)], dim=1)
-        k = nbr.shape[2]
-        idx = nbr.reshape(b, v * k, 1).expand(b, v * k, c)
-        gathered = torch.gather(padded, 1, idx).reshape(b, v, k, c)
-        return gathered.sum(dim=2)
-
-    def forward(self, features, verts, verts_uv, nbr):
-        # features [B,C,h,w]; verts [B,V,3] (normalised view frame); verts_uv [B,V,2] in [-1,1]
-        # (grid_sample convention, align_corners=False); nbr [B,V,K] int64.
-        sampled = F.grid_sample(features, verts_uv.unsqueeze(2), mode="bilinear", padding_mode="zeros", align_corners=False)
-        sampled = sampled[..., 0].transpose(1, 2)  # [B, V, C]
-        h = F.relu(self.inp(torch.cat([sampled, verts], dim=2)))
-        for w0, w1 in zip(self.w0, self.w1):
-            h = F.relu(w0(h) + w1(self.aggregate(h, nbr)))
-        return verts + 0.1 * torch.tanh(self.out(h))
+    def forward(self, crop, verts, proj, aggregate):
+        # crop [B,4,P,P]; verts [B,V,3]; proj [B,5]
+        f4 = self.enc4(crop)
+        f8 = self.enc8(f4)
+        b, v, _ = verts.shape
+        h = None
+        outputs = []
+        for i in range(self.stages):
+            grid = project_to_crop(verts, proj).unsqueeze(2)  # [B,V,1,2]
+            sampled = torch.cat([F.grid_sample(f, grid, mode="bilinear", padding_mode="zeros", align_corners=False)[..., 0]
+                                 for f in (f4, f8)], dim=1).transpose(1, 2)  # [B,V,C]
+            x = torch.cat([sampled, verts] + ([h.view(b, v, -1)] if h is not None else []), dim=2).reshape(b * v, -1)
+            h = F.relu(self.inp[i](x))
+            for w0, w1 in zip(self.w0[i], self.w1[i]):
+                h = F.relu(w0(h) + w1(aggregate(h)))
+            verts = verts + self.OFFSET_SCALE * torch.tanh(self.out[i](h)).view(b, v, 3)
+            outputs.append(verts)
+        return outputs
 
 
 class ConvBnRelu(nn.Sequential):

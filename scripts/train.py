@@ -7,6 +7,7 @@ Usage:
     .venv/bin/python scripts/train.py --model msos     --data DATA/crops --out runs/msos     --epochs 12
     .venv/bin/python scripts/train.py --model nocs     --data DATA/crops --out runs/nocs     --epochs 12
     .venv/bin/python scripts/train.py --model detector --data DATA/detector --out runs/detector --epochs 15
+    .venv/bin/python scripts/train.py --model refine   --data DATA/crops --out runs/refine   --epochs 6 --batch 16
 
 Every epoch writes `OUT/last.pt` (model, optimiser, step, RNG states) and appends losses to
 `OUT/log.jsonl`; rerunning the same command resumes from `last.pt`. With 2 cores, train one model
@@ -31,6 +32,11 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 import msos_nets as nets  # noqa: E402
 
 LOSS_WEIGHTS = {"voxel": 3.0, "z": 30.0, "r": 30.0, "mesh": 1.0}
+# The refinement stage's mesh losses (Mesh R-CNN: chamfer, normal, edge), computed with lengths in
+# voxels of the 32^3 grid so the three terms are of one order; Mesh R-CNN's Pix3D weights for
+# normal (0.1) and a lighter edge weight (0.2), which only regularises.
+REFINE_WEIGHTS = {"chamfer": 1.0, "normal": 0.1, "edge": 0.2}
+REFINE_SAMPLES = 512
 
 
 def load_shards(folder: pathlib.Path, prefix: str) -> tuple[dict[str, np.ndarray], dict]:
@@ -106,11 +112,115 @@ def detector_loss(model, batch):
     return l_cls + l_edge, {"class": l_cls.item(), "boundary": l_edge.item()}
 
 
+class RefineData:
+    """The refinement stage's samples: crops (`crops_*`) and, row for row, the coarse meshes and
+    GT surfaces (`refine_*`) that `msos crops` wrote."""
+
+    def __init__(self, folder: pathlib.Path):
+        crops = sorted(folder.glob("crops_*.safetensors"))
+        refine = sorted(folder.glob("refine_*.safetensors"))
+        if not refine or len(crops) != len(refine):
+            raise SystemExit(f"{folder}: {len(crops)} crops shards but {len(refine)} refine shards (rerun `msos crops`)")
+        self.inputs, self.verts, self.faces, self.edges, self.proj, self.points, self.normals = [], [], [], [], [], [], []
+        for c, r in zip(crops, refine):
+            inp = load_file(str(c))["input"]
+            t = load_file(str(r))
+            vo, fo, eo = t["vertex_offsets"], t["face_offsets"], t["edge_offsets"]
+            for i in range(len(inp)):
+                self.inputs.append(inp[i])
+                self.verts.append(t["coarse_vertices"][vo[i]:vo[i + 1]])
+                self.faces.append(t["coarse_faces"][fo[i]:fo[i + 1]].astype(np.int64))
+                self.edges.append(t["coarse_edges"][eo[i]:eo[i + 1]].astype(np.int64))
+                self.proj.append(t["projection"][i])
+                self.points.append(t["target_points"][i])
+                self.normals.append(t["target_normals"][i])
+        self.meta = json.loads((folder / "meta.json").read_text())
+
+    def __len__(self):
+        return len(self.inputs)
+
+    def batch(self, idx: np.ndarray) -> dict:
+        """Meshes padded to the batch's largest vertex count; faces and edges as indices into the
+        flattened [B*Vmax] vertices (padding vertices have no edge and no face)."""
+        vmax = max(len(self.verts[i]) for i in idx)
+        verts = np.zeros((len(idx), vmax, 3), np.float32)
+        faces, edges = [], []
+        for b, i in enumerate(idx):
+            verts[b, :len(self.verts[i])] = self.verts[i]
+            faces.append(torch.from_numpy(self.faces[i] + b * vmax))
+            edges.append(self.edges[i] + b * vmax)
+        return {
+            "input": torch.from_numpy(np.stack([self.inputs[i] for i in idx])).contiguous(memory_format=torch.channels_last),
+            "verts": torch.from_numpy(verts),
+            "proj": torch.from_numpy(np.stack([self.proj[i] for i in idx])),
+            "faces": faces,
+            "edges": torch.from_numpy(np.concatenate(edges)),
+            "points": torch.from_numpy(np.stack([self.points[i] for i in idx])),
+            "normals": torch.from_numpy(np.stack([self.normals[i] for i in idx])),
+        }
+
+
+def sample_mesh(verts: torch.Tensor, faces: torch.Tensor, n: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """Area-weighted points on a mesh with their face normals (pytorch3d's
+    sample_points_from_meshes scheme, the one src/geometry/mesh.rs uses); differentiable in
+    the vertices."""
+    a, b, c = verts[faces[:, 0]], verts[faces[:, 1]], verts[faces[:, 2]]
+    cross = torch.cross(b - a, c - a, dim=1)
+    area = cross.norm(dim=1)
+    face = torch.multinomial(area.detach() + 1e-12, n, replacement=True)
+    s = torch.rand(n, 1).sqrt()
+    r = torch.rand(n, 1)
+    points = a[face] * (1 - s) + b[face] * (s * (1 - r)) + c[face] * (s * r)
+    normals = cross[face] / area[face].unsqueeze(1).clamp(min=1e-12)
+    return points, normals
+
+
+def mesh_losses(flat_verts: torch.Tensor, batch: dict, scale: float) -> dict[str, torch.Tensor]:
+    """Chamfer (squared distances, both ways), normal (1 - |cos| of nearest pairs, both ways) and
+    edge (mean squared edge length) losses, averaged over the batch; lengths times `scale`."""
+    chamfer, normal = 0.0, 0.0
+    b = len(batch["faces"])
+    for k, faces in enumerate(batch["faces"]):
+        p, pn = sample_mesh(flat_verts * scale, faces, REFINE_SAMPLES)
+        sel = torch.randint(0, batch["points"].shape[1], (REFINE_SAMPLES,))
+        g, gn = batch["points"][k, sel] * scale, batch["normals"][k, sel]
+        d = torch.cdist(p, g).square()
+        d_pg, i_pg = d.min(dim=1)
+        d_gp, i_gp = d.min(dim=0)
+        chamfer = chamfer + d_pg.mean() + d_gp.mean()
+        normal = normal + (1 - (pn * gn[i_pg]).sum(1).abs()).mean() + (1 - (gn * pn[i_gp]).sum(1).abs()).mean()
+    e = batch["edges"]
+    edge = ((flat_verts[e[:, 0]] - flat_verts[e[:, 1]]) * scale).square().sum(1).mean()
+    return {"chamfer": chamfer / b, "normal": normal / b, "edge": edge}
+
+
+def refine_loss(model, batch):
+    verts = batch["verts"]
+    bsz, vmax, _ = verts.shape
+    aggregate = nets.edge_aggregator(batch["edges"], bsz * vmax)
+    outputs = model(batch["input"], verts, batch["proj"], aggregate)
+    voxel = float(model.voxel_size)
+    total, parts = 0.0, {}
+    for i, out in enumerate(outputs):
+        losses = mesh_losses(out.reshape(bsz * vmax, 3), batch, voxel)
+        total = total + sum(REFINE_WEIGHTS[k] * v for k, v in losses.items())
+        if i == len(outputs) - 1:
+            parts = {k: v.item() for k, v in losses.items()}
+    return total, parts
+
+
+def make_refine(meta):
+    net = nets.RefineNet()
+    net.voxel_size = meta["voxel_size"]
+    return net
+
+
 MODELS = {
     "msos": ("crops", lambda meta: nets.MsosNet(meta["crop_size"], meta["voxel_size"]), msos_loss,
              ["input", "voxels", "z_noce", "r_norm"]),
     "nocs": ("crops", lambda meta: nets.NocsNet(), nocs_step_loss, ["input", "nocs", "nocs_valid", "class_id"]),
     "detector": ("detector", lambda meta: nets.DetectorNet(), detector_loss, ["image", "labels", "boundary"]),
+    "refine": ("refine", make_refine, refine_loss, None),
 }
 
 
@@ -142,8 +252,16 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     seed_everything(args.seed)
     prefix, make, loss_fn, keys = MODELS[args.model]
-    data, meta = load_shards(args.data, prefix)
-    n = len(data[keys[0]])
+    if args.model == "refine":
+        refine_data = RefineData(args.data)
+        meta, n = refine_data.meta, len(refine_data)
+        make_batch = refine_data.batch
+    else:
+        data, meta = load_shards(args.data, prefix)
+        n = len(data[keys[0]])
+
+        def make_batch(idx):
+            return to_batch(data, keys, idx)
     model = make(meta)
     if not any(isinstance(m, torch.nn.modules.conv._ConvNd) and m.weight.dim() == 5 for m in model.modules()):
         # channels_last speeds up 2-D convolutions on CPU; it does not apply to 3-D ones.
@@ -178,7 +296,7 @@ def main() -> None:
         t0 = time.time()
         for step in range(steps_per_epoch):
             idx = np.sort(order[step * args.batch:(step + 1) * args.batch])
-            batch = to_batch(data, keys, idx)
+            batch = make_batch(idx)
             loss, parts = loss_fn(model, batch)
             opt.zero_grad(set_to_none=True)
             loss.backward()

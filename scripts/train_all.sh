@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Reproduces the shipped models from nothing: synthetic data, training shards, training, export,
-# and the validation figures of models/README.md. CPU only; about an hour on 2 cores.
+# and the validation figures of models/README.md. CPU only; about two hours on 2 cores.
 #
 #   bash scripts/train_all.sh [WORK_DIR]        (default WORK_DIR: ./work)
 #
@@ -38,7 +38,11 @@ $py scripts/train.py --model detector --data "$work/crops" --out "$work/runs/det
 $py scripts/train.py --model detector --data "$work/crops" --out "$work/runs/detector_ft2" --epochs 12 --batch 8 --threads 2 \
   --lr 5e-4 --init "$work/runs/detector_ft/last.pt"
 
+# The graph-conv refinement: 2 epochs, batch 16, lr 1e-3, 1 thread (~8 crops/s here).
+$py scripts/train.py --model refine --data "$work/crops" --out "$work/runs/refine" --epochs 2 --batch 16 --lr 1e-3 --threads 1
+
 $py scripts/export_onnx.py --checkpoint "$work/runs/msos/last.pt" --out models/msos.onnx --data-seed $train_seed
+$py scripts/export_onnx.py --checkpoint "$work/runs/refine/last.pt" --out models/refine.onnx --data-seed $train_seed
 $py scripts/export_onnx.py --checkpoint "$work/runs/nocs/last.pt" --out models/nocs.onnx --data-seed $train_seed
 $py scripts/export_onnx.py --checkpoint "$work/runs/detector_ft2/last.pt" --out models/detector.onnx --data-seed $train_seed
 $msos check-models "$work/synth_val" --split val --models models --json "$work/val_metrics.json"

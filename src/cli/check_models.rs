@@ -16,14 +16,22 @@ use crate::pipeline::detector::DetectorConfig;
 use crate::pipeline::models::detector::DetectorModel;
 use crate::pipeline::models::msos::MsosModel;
 use crate::pipeline::models::nocs::NocsModel;
+use crate::pipeline::models::refine::RefineModel;
+use crate::pipeline::predict::lift::{lift_mesh, LiftConfig};
+use crate::pipeline::predict::shape::{mesh_from_voxel_logits, ShapeConfig};
+use crate::pipeline::refine::CropProjection;
+use crate::geometry::shape::{shape_metrics, ShapeMetricsConfig};
+use rand::SeedableRng;
 use crate::pipeline::models::default_models_dir;
 use crate::pipeline::runtime::{Runtime, RuntimeConfig};
-use crate::pipeline::targets::{depth_from_z_noce, radius_from_r_norm};
+use crate::pipeline::targets::{depth_from_z_noce, radius_from_r_norm, view_from_object};
 use crate::pipeline::training::{instance_sample, SampleConfig};
 
 /// Measure the networks' accuracy on a data set made by `msos synth` (use a seed not used for
 /// training): detector mask IoU and recall, depth Z and radius R relative errors, voxel IoU,
-/// symmetry-aware NOCS error. Prints a table and optionally writes JSON.
+/// symmetry-aware NOCS error, and the mesh's chamfer distance and normal consistency to the GT
+/// mesh (Mesh R-CNN's metrics, in the normalised view frame: unit = the object's box diagonal)
+/// before and after the graph-conv refinement. Prints a table and optionally writes JSON.
 ///
 /// Example:
 ///   msos check-models data/synth_val --split val --json val_metrics.json
@@ -35,7 +43,7 @@ pub struct CheckModelsArgs {
     pub dataset: PathBuf,
     #[arg(long, default_value = "val")]
     pub split: String,
-    /// Folder with msos.onnx, nocs.onnx and detector.onnx (default: the shipped models/).
+    /// Folder with msos.onnx, nocs.onnx, refine.onnx and detector.onnx (default: the shipped models/).
     #[arg(long, value_name = "DIR")]
     pub models: Option<PathBuf>,
     /// ONNX Runtime library file or folder.
@@ -65,7 +73,18 @@ struct Figures {
     detector_mean_best_mask_iou: f64,
     depth_rel_error: Option<Spread>,
     radius_rel_error: Option<Spread>,
+    /// R after the lifting stage fitted the refined mesh's scale to the GT mask's box (with
+    /// `z = Z` held), as `msos predict` does: the radius the pipeline actually uses.
+    lifted_radius_rel_error: Option<Spread>,
     voxel_iou_mean: f64,
+    /// Chamfer (squared, normalised view frame) and normal consistency of the cubified
+    /// predicted voxels and of the refined mesh against the GT mesh, means over instances.
+    chamfer_cubified_mean: f64,
+    chamfer_refined_mean: f64,
+    normal_consistency_cubified_mean: f64,
+    normal_consistency_refined_mean: f64,
+    /// Instances whose predicted voxels gave no mesh (empty prediction).
+    empty_shapes: usize,
     nocs_error_mean: f64,
     evaluated_instances: usize,
 }
@@ -76,6 +95,7 @@ pub fn run(args: CheckModelsArgs) -> anyhow::Result<super::ExitCode> {
     let msos = MsosModel::load(runtime, &dir.join("msos.onnx"))?;
     let nocs = NocsModel::load(runtime, &dir.join("nocs.onnx"))?;
     let detector = DetectorModel::load(runtime, &dir.join("detector.onnx"))?;
+    let refine = RefineModel::load(runtime, &dir.join("refine.onnx"))?;
     if msos.crop_size() != nocs.crop_size() {
         bail!("msos.onnx takes {} px crops but nocs.onnx takes {} px", msos.crop_size(), nocs.crop_size());
     }
@@ -93,6 +113,10 @@ pub fn run(args: CheckModelsArgs) -> anyhow::Result<super::ExitCode> {
     let mut figures = Figures { frames: frames.len(), ..Figures::default() };
     let (mut found, mut found_large, mut true_dets, mut best_ious) = (0usize, 0usize, 0usize, Vec::new());
     let (mut z_err, mut r_err, mut vox, mut noc) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut cubified, mut refined, mut lifted_r_err) = (Vec::new(), Vec::new(), Vec::new());
+    // Seeded surface sampling, so the figures are reproducible.
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+    let metrics_config = ShapeMetricsConfig::default();
     let progress = progress_bar(frames.len() as u64, "frames");
     for id in &frames {
         let frame = read_frame(&spec, id, &options)?;
@@ -124,21 +148,40 @@ pub fn run(args: CheckModelsArgs) -> anyhow::Result<super::ExitCode> {
         for instance in &frame.instances {
             let mesh = read_obj_model(&args.dataset, &args.split, &instance.model).context("reading a GT mesh")?;
             if let Ok(sample) = instance_sample(&frame, instance, &mesh, &config)? {
-                samples.push((instance.category, sample));
+                let pose = instance.gt.as_ref().context("GT required")?.camera_from_object()?;
+                let rotation = view_from_object(&pose);
+                let gt_in_view = mesh.map_positions(|p| rotation * p)?;
+                samples.push((instance.category, sample, gt_in_view));
             }
         }
         if !samples.is_empty() {
-            let crops: Vec<&[f32]> = samples.iter().map(|(_, s)| s.input.as_slice()).collect();
-            let categories: Vec<_> = samples.iter().map(|(c, _)| *c).collect();
+            let crops: Vec<&[f32]> = samples.iter().map(|(_, s, _)| s.input.as_slice()).collect();
+            let categories: Vec<_> = samples.iter().map(|(c, _, _)| *c).collect();
             let outputs = msos.predict(&crops)?;
             let nocs_out = nocs.predict(&crops, &categories)?;
-            for (((category, sample), out), nocs_pred) in samples.iter().zip(&outputs).zip(&nocs_out) {
+            for (((category, sample, gt_in_view), out), nocs_pred) in samples.iter().zip(&outputs).zip(&nocs_out) {
                 let (tau, f) = (f64::from(sample.tau), f64::from(sample.focal_px));
                 let z = depth_from_z_noce(out.z_noce, tau, f);
                 z_err.push(relative_error(z, f64::from(sample.depth_m)));
                 r_err.push(relative_error(radius_from_r_norm(out.r_norm, z), f64::from(sample.radius_m)));
                 if let Some(iou) = voxel_iou(&out.voxel_logits, &sample.voxels) {
                     vox.push(iou);
+                }
+                // The shape stage as `msos predict` runs it: cubify, then refine with the
+                // predicted r_norm's crop projection.
+                match mesh_from_voxel_logits(&out.voxel_logits, msos.voxel_size(), &ShapeConfig::default()) {
+                    Err(_) => figures.empty_shapes += 1,
+                    Ok(shape) => {
+                        let projection = CropProjection::new(&sample.window, &frame.intrinsics, out.r_norm).context("crop projection")?;
+                        let mesh = refine.refine(&sample.input, &shape.mesh_in_view, &projection)?;
+                        let size = crate::geometry::ImageSize::new(frame.color.width(), frame.color.height());
+                        let r = radius_from_r_norm(out.r_norm, z);
+                        if let Ok(lifted) = lift_mesh(&mesh, &sample.bbox, &frame.intrinsics, size, z, r, &LiftConfig::default()) {
+                            lifted_r_err.push(relative_error(lifted.radius_m(), f64::from(sample.radius_m)));
+                        }
+                        cubified.push(shape_metrics(&shape.mesh_in_view, gt_in_view, &metrics_config, &mut rng)?);
+                        refined.push(shape_metrics(&mesh, gt_in_view, &metrics_config, &mut rng)?);
+                    }
                 }
                 let gt: Vec<f32> = sample.nocs.iter().map(|&v| f32::from(v) / 255.0).collect();
                 let valid: Vec<bool> = sample.nocs_valid.iter().map(|&v| v != 0).collect();
@@ -157,7 +200,14 @@ pub fn run(args: CheckModelsArgs) -> anyhow::Result<super::ExitCode> {
     figures.detector_mean_best_mask_iou = mean(&best_ious);
     figures.depth_rel_error = spread(&z_err);
     figures.radius_rel_error = spread(&r_err);
+    figures.lifted_radius_rel_error = spread(&lifted_r_err);
     figures.voxel_iou_mean = mean(&vox);
+    let chamfers = |m: &[crate::geometry::shape::ShapeMetrics]| m.iter().map(|m| m.chamfer).collect::<Vec<_>>();
+    let normals = |m: &[crate::geometry::shape::ShapeMetrics]| m.iter().map(|m| m.normal_consistency).collect::<Vec<_>>();
+    figures.chamfer_cubified_mean = mean(&chamfers(&cubified));
+    figures.chamfer_refined_mean = mean(&chamfers(&refined));
+    figures.normal_consistency_cubified_mean = mean(&normals(&cubified));
+    figures.normal_consistency_refined_mean = mean(&normals(&refined));
     figures.nocs_error_mean = mean(&noc);
     figures.evaluated_instances = z_err.len();
 
@@ -173,7 +223,19 @@ pub fn run(args: CheckModelsArgs) -> anyhow::Result<super::ExitCode> {
     println!("| detector mean best mask IoU per GT | {:.3} |", figures.detector_mean_best_mask_iou);
     println!("| depth Z relative error ({} crops) | {} |", figures.evaluated_instances, show(&figures.depth_rel_error));
     println!("| radius R relative error | {} |", show(&figures.radius_rel_error));
+    println!("| radius R relative error after the lift's box fit ({} crops) | {} |", lifted_r_err.len(), show(&figures.lifted_radius_rel_error));
     println!("| voxel IoU (mean) | {:.3} |", figures.voxel_iou_mean);
+    println!(
+        "| chamfer ×10³, cubified → refined ({} meshes, {} empty) | {:.3} → {:.3} |",
+        cubified.len(),
+        figures.empty_shapes,
+        1e3 * figures.chamfer_cubified_mean,
+        1e3 * figures.chamfer_refined_mean
+    );
+    println!(
+        "| normal consistency, cubified → refined | {:.3} → {:.3} |",
+        figures.normal_consistency_cubified_mean, figures.normal_consistency_refined_mean
+    );
     println!("| NOCS error, symmetry-aware (mean) | {:.4} |", figures.nocs_error_mean);
     if let Some(path) = &args.json {
         write_atomic(path, serde_json::to_string_pretty(&figures)?.as_bytes()).with_context(|| format!("writing {}", path.display()))?;

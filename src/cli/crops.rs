@@ -21,7 +21,11 @@ use crate::pipeline::training::{detector_sample, instance_sample, InstanceSample
 /// f32 [N,4,P,P] (the exact inference crop), `class_id` i64 [N], `voxels` u8 [N,V,V,V]
 /// (normalised view frame), `z_noce` f32 [N], `r_norm` f32 [N], `nocs` u8 [N,3,P,P] (NOCS
 /// colour × 255), `nocs_valid` u8 [N,P,P], and `depth_m`, `radius_m`, `tau`, `focal_px` f32 [N]
-/// for evaluation. Per frame (detector), `detector_NNNN.safetensors` holds `image` f32
+/// for evaluation. `refine_NNNN.safetensors`, row for row with the crops shard, holds the
+/// refinement stage's coarse meshes (`coarse_vertices` f32 [ΣV,3], `coarse_faces` i32 [ΣF,3],
+/// `coarse_edges` i32 [ΣE,2], local indices, with `vertex_offsets`/`face_offsets`/`edge_offsets`
+/// i64 [N+1]), `projection` f32 [N,5] and the GT surface `target_points`/`target_normals` f32
+/// [N,S,3] (src/pipeline/training.rs explains them). Per frame (detector), `detector_NNNN.safetensors` holds `image` f32
 /// [N,3,H,W], `labels` u8 [N,H,W] (class ids) and `boundary` u8 [N,H,W]. `meta.json` records
 /// the preprocessing constants, which the export copies into each model's metadata.
 ///
@@ -112,6 +116,7 @@ pub fn run(args: CropsArgs) -> anyhow::Result<super::ExitCode> {
         detector.write(&args.out.join(format!("detector_{shard_index:04}.safetensors")))?;
         instances += crops.len();
         crops_shard(&crops, &config)?.write(&args.out.join(format!("crops_{shard_index:04}.safetensors")))?;
+        refine_shard(&crops)?.write(&args.out.join(format!("refine_{shard_index:04}.safetensors")))?;
     }
     progress.finish_and_clear();
 
@@ -129,7 +134,7 @@ pub fn run(args: CropsArgs) -> anyhow::Result<super::ExitCode> {
         "rgb_std": RGB_STD,
         "image_width": det_w,
         "image_height": det_h,
-        "data_seed": read_synth_seed(&args.dataset),
+        "data_seed": read_synth_seed(&args.dataset, &args.split),
     });
     let meta_path = args.out.join("meta.json");
     write_atomic(&meta_path, serde_json::to_string_pretty(&meta)?.as_bytes()).with_context(|| format!("writing {}", meta_path.display()))?;
@@ -162,12 +167,43 @@ fn crops_shard(crops: &[InstanceSample], config: &SampleConfig) -> anyhow::Resul
     Ok(shard)
 }
 
-/// The seed `msos synth` recorded, when it did (for provenance in the models' metadata).
-fn read_synth_seed(root: &std::path::Path) -> serde_json::Value {
-    std::fs::read_to_string(root.join("synth.json"))
+/// The refinement stage's tensors of a shard, row `i` belonging to row `i` of the crops shard.
+/// Meshes differ in size, so they are concatenated with offsets (`[N + 1]`, the first 0).
+fn refine_shard(crops: &[InstanceSample]) -> anyhow::Result<Shard> {
+    let n = crops.len();
+    let mut shard = Shard::new();
+    let offsets = |count: fn(&InstanceSample) -> usize| {
+        let mut o = vec![0i64];
+        for c in crops {
+            o.push(o[o.len() - 1] + count(c) as i64);
+        }
+        o
+    };
+    let (vertex_offsets, face_offsets, edge_offsets) =
+        (offsets(|c| c.refine.coarse_vertices.len() / 3), offsets(|c| c.refine.coarse_faces.len() / 3), offsets(|c| c.refine.coarse_edges.len() / 2));
+    let total = |o: &[i64]| o[o.len() - 1] as usize;
+    let cat_f32 = |f: fn(&InstanceSample) -> &[f32]| crops.iter().flat_map(|c| f(c).iter().copied()).collect::<Vec<f32>>();
+    let cat_i32 = |f: fn(&InstanceSample) -> &[i32]| crops.iter().flat_map(|c| f(c).iter().copied()).collect::<Vec<i32>>();
+    let samples = crate::pipeline::training::REFINE_TARGET_SAMPLES;
+    shard.add_f32("coarse_vertices", &[total(&vertex_offsets), 3], &cat_f32(|c| &c.refine.coarse_vertices))?;
+    shard.add_i32("coarse_faces", &[total(&face_offsets), 3], &cat_i32(|c| &c.refine.coarse_faces))?;
+    shard.add_i32("coarse_edges", &[total(&edge_offsets), 2], &cat_i32(|c| &c.refine.coarse_edges))?;
+    shard.add_i64("vertex_offsets", &[n + 1], &vertex_offsets)?;
+    shard.add_i64("face_offsets", &[n + 1], &face_offsets)?;
+    shard.add_i64("edge_offsets", &[n + 1], &edge_offsets)?;
+    shard.add_f32("projection", &[n, 5], &cat_f32(|c| &c.refine.projection))?;
+    shard.add_f32("target_points", &[n, samples, 3], &cat_f32(|c| &c.refine.target_points))?;
+    shard.add_f32("target_normals", &[n, samples, 3], &cat_f32(|c| &c.refine.target_normals))?;
+    Ok(shard)
+}
+
+/// The seed `msos synth` recorded for the split (for provenance in the models' metadata);
+/// `null` for data sets made before it recorded one.
+fn read_synth_seed(root: &std::path::Path, split: &str) -> serde_json::Value {
+    std::fs::read_to_string(root.join(crate::synth::generate::PROVENANCE_FILE))
         .ok()
         .and_then(|text| serde_json::from_str::<serde_json::Value>(&text).ok())
-        .and_then(|v| v.get("seed").cloned())
+        .and_then(|v| v.get("splits")?.get(split)?.get("seed").cloned())
         .unwrap_or(serde_json::Value::Null)
 }
 

@@ -6,6 +6,7 @@
 
 use clap::{Parser, Subcommand};
 
+mod batch;
 mod check_models;
 mod crops;
 mod doctor;
@@ -48,6 +49,8 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    // Help text: the doc comment of `BatchArgs`.
+    Batch(batch::BatchArgs),
     /// Check the installation: ONNX Runtime library, shipped models and their contracts,
     /// intrinsics presets.
     Doctor(doctor::DoctorArgs),
@@ -91,6 +94,7 @@ pub fn main() -> std::process::ExitCode {
 fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Doctor(args) => doctor::run(args),
+        Command::Batch(args) => batch::run(args),
         Command::CheckModels(args) => check_models::run(args),
         Command::Crops(args) => crops::run(args),
         Command::Eval(args) => eval::run(args),

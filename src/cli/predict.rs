@@ -9,19 +9,23 @@ use std::time::Instant;
 use anyhow::{bail, Context};
 
 use super::ExitCode;
-use crate::dataset::Category;
 use crate::geometry::{ImageSize, Intrinsics};
 use crate::io::atomic::write_all_atomic;
-use crate::io::detections::{read_detections_json, read_sparse_depth_json, CategoryLabel, DetectionInput, SparseDepthPoint};
+use crate::io::detections::{
+    read_detections, read_sparse_depth, CategoryIds, DetectionInput, DetectionOptions, DetectionsRead, SparseDepth, SparseDepthPoint,
+};
 use crate::io::intrinsics::resolve_intrinsics;
 use crate::io::photo::read_photo;
-use crate::pipeline::crop::PixelBox;
 use crate::pipeline::detector::{Detection, DetectorConfig};
 use crate::pipeline::models::default_models_dir;
 use crate::pipeline::models::detector::DetectorModel;
 use crate::pipeline::predict::outputs::{output_files, OutputNames, RunInfo};
-use crate::pipeline::predict::rgbod::{assign_depth_points, DepthPoint};
-use crate::pipeline::predict::{predict_image, ImagePrediction, Networks, ObjectStatus, PredictConfig, RgbOdOutcome, ShippedNetworks};
+use crate::pipeline::predict::rgbod::{assign_depth_points, depth_point_from_map, mark_missing_depth_points, DepthPoint};
+use crate::io::png::{read_depth_png, read_rgb_png};
+use crate::pipeline::predict::{
+    predict_image, DepthMap, DepthSource, ImagePrediction, Networks, NocsMap, NocsSource, ObjectStatus, PredictConfig, PredictModes, RgbOdOutcome,
+    ShippedNetworks,
+};
 use crate::pipeline::runtime::{Runtime, RuntimeConfig};
 
 /// Estimate the metric mesh, 6D pose and size of every object in one RGB image.
@@ -50,20 +54,55 @@ use crate::pipeline::runtime::{Runtime, RuntimeConfig};
 /// The files are written all together or not at all. A failed object is reported as failed,
 /// never given a made-up pose.
 ///
-/// Detections (--detections FILE), mask paths relative to FILE:
-///   {"detections": [{"category": "mug", "score": 0.9,
-///                    "bbox": [x_min, y_min, x_max, y_max], "mask": "mug_mask.png"}]}
-///   category  bottle | bowl | camera | can | laptop | mug (or COCO's "cup"), or 1..6
-///   score     optional, default 1
-///   bbox      inclusive pixel columns and rows (pixel centres at integers)
-///   mask      PNG of the image's size, channel 0 non-zero = the object
+/// Detections (--detections FILE), in one of three formats, told apart by the file:
+///   msos's own, mask paths relative to FILE:
+///     {"detections": [{"category": "mug", "score": 0.9,
+///                      "bbox": [x_min, y_min, x_max, y_max], "mask": "mug_mask.png"}]}
+///     category  bottle | bowl | camera | can | laptop | mug (or COCO's "cup"), or 1..6
+///     score     optional, default 1
+///     bbox      inclusive pixel columns and rows (pixel centres at integers)
+///     mask      PNG of the image's size, channel 0 non-zero = the object
+///   COCO results, as Detectron2 and MMDetection write them:
+///     [{"image_id": 7, "category_id": 1, "bbox": [x, y, w, h], "score": 0.9,
+///       "segmentation": {"size": [h, w], "counts": "..."}}]
+///     segmentation  RLE, compressed (pycocotools' string) or not (a list of ints), of the
+///                   image's size; or polygons [[x1, y1, x2, y2, ...], ...], rasterised as
+///                   pycocotools does (identical masks)
+///     bbox          COCO's [x, y, w, h], origin at the top-left pixel's corner; used as the
+///                   inclusive box [x, y, x+w-1, y+h-1] (optional: else the mask's box)
+///     category_id   a NOCS class id 1..6 (default), or with --category-ids coco a COCO id
+///                   (44 bottle, 47 cup = mug, 51 bowl, 73 laptop; other COCO classes such as
+///                   person are skipped and listed); or "category": a name instead
+///   a COCO annotation file {"images", "annotations", "categories"}: the annotations as
+///     above, category ids through the file's own categories table.
+///   A COCO file with several images: --image-id picks one; else the image whose file name
+///   (images[].file_name, an entry's file_name, or a string image_id) is IMAGE's name or
+///   stem; else it is an error that lists the ids. Details: src/io/detections.rs.
 /// Without --detections the shipped detector (detector.onnx) finds the objects.
 ///
-/// Sparse depth (--sparse-depth FILE), at most one point per object:
-///   {"points": [{"u": 312, "v": 355, "depth_m": 1.31}]}
-/// u, v in pixels, depth_m the camera-frame z in metres. Each point goes to the detection
-/// whose mask holds its pixel; a point outside the image, in no mask or in two is an error.
+/// Sparse depth (--sparse-depth FILE), at most one point per object, either
+///   JSON points: {"points": [{"u": 312, "v": 355, "depth_m": 1.31}]}
+///     u, v in pixels, depth_m the camera-frame z in metres. Each point goes to the detection
+///     whose mask holds its pixel; a point outside the image, in no mask or in two is an error.
+///   or a depth PNG: 16-bit grey, millimetres, 0 = no reading, of the image's size (e.g. a
+///     depth sensor's frame). Each object takes one pixel: of its mask's pixels with a reading,
+///     the one nearest the mask's centroid (ties: first in row-major order); an object whose
+///     mask has no reading keeps the RGB result, and STEM.json says why.
+///   JSON or PNG is told by the content; an extension that says otherwise is an error.
 /// Objects without a point keep the RGB result.
+///
+/// Modes for study and oracle runs (what ran is recorded in STEM.json: depth_source,
+/// nocs_source), each replacing one input of the pose fit with a given map:
+///   --depth observed --observed-depth DEPTH.png
+///       solve the pose against a measured depth map instead of the rendered mesh depth
+///       (the RGB-D NOCS pipeline). DEPTH.png: the image's size, uint16 millimetres (or
+///       CAMERA25's 3x8-bit G*256+R), 0 = no reading. The mesh is still made and placed by
+///       the network (the .glb files); only the pose uses the measurement.
+///   --nocs gt --gt-nocs COORD.png
+///       use a data set's NOCS coordinate image instead of the NOCS network (which is then
+///       not run): the image's size, x = R/255, y = G/255, z = 1 - B/255 (the NOCS files'
+///       convention), black = no coordinate; read at each mask pixel of the full image.
+/// With both and GT detections the pose is the ground truth's (an oracle of the plumbing).
 ///
 /// Exit codes: 0 every object ok, 3 some objects failed (see STEM.json), 1 error, 2 usage.
 ///
@@ -88,10 +127,18 @@ pub struct PredictArgs {
     /// the shipped models/).
     #[arg(long, value_name = "DIR")]
     pub models: Option<PathBuf>,
-    /// Detections JSON (format above); default: run the shipped detector.
+    /// Detections: msos JSON, COCO results or a COCO annotation file (formats above);
+    /// default: run the shipped detector.
     #[arg(long, value_name = "FILE")]
     pub detections: Option<PathBuf>,
-    /// Sparse depth JSON for RGB-OD (format above).
+    /// The image of a COCO --detections file that holds several (its image_id).
+    #[arg(long, value_name = "ID", requires = "detections")]
+    pub image_id: Option<String>,
+    /// What numeric category_ids of a COCO --detections file are: `nocs` class ids 1..6 or
+    /// `coco` ids (44 bottle, 47 cup, 51 bowl, 73 laptop). A file's own categories table wins.
+    #[arg(long, value_enum, default_value_t = CategoryIdsArg::Nocs)]
+    pub category_ids: CategoryIdsArg,
+    /// Sparse depth for RGB-OD: JSON points or a uint16 depth PNG in mm (formats above).
     #[arg(long, value_name = "FILE")]
     pub sparse_depth: Option<PathBuf>,
     /// ONNX Runtime library file or folder (default: ORT_DYLIB_PATH, the project's .ort/,
@@ -101,6 +148,105 @@ pub struct PredictArgs {
     /// Seed of the RANSAC draws (same seed, same result).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Skip the graph-conv refinement of the mesh (refine.onnx): the cubified voxels are the
+    /// mesh. For ablations; the default runs it.
+    #[arg(long)]
+    pub no_refine: bool,
+    /// Depth the pose is solved against: `rendered` (the mesh's own depth, D_r) or `observed`
+    /// (--observed-depth; see "Modes" above).
+    #[arg(long, value_enum, default_value_t = DepthArg::Rendered)]
+    pub depth: DepthArg,
+    /// Measured depth for --depth observed: PNG of the image's size, uint16 millimetres.
+    #[arg(long, value_name = "DEPTH.png")]
+    pub observed_depth: Option<PathBuf>,
+    /// NOCS coordinates of the pose fit: `model` (the NOCS network) or `gt` (--gt-nocs).
+    #[arg(long, value_enum, default_value_t = NocsArg::Model)]
+    pub nocs: NocsArg,
+    /// NOCS coordinate image for --nocs gt (a data set's *_coord.png).
+    #[arg(long, value_name = "COORD.png")]
+    pub gt_nocs: Option<PathBuf>,
+}
+
+/// `--category-ids`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum CategoryIdsArg {
+    /// NOCS class ids: 1 bottle, 2 bowl, 3 camera, 4 can, 5 laptop, 6 mug.
+    Nocs,
+    /// COCO's ids: 44 bottle, 47 cup (mug), 51 bowl, 73 laptop; other COCO classes skipped.
+    Coco,
+}
+
+impl From<CategoryIdsArg> for CategoryIds {
+    fn from(arg: CategoryIdsArg) -> Self {
+        match arg {
+            CategoryIdsArg::Nocs => CategoryIds::Nocs,
+            CategoryIdsArg::Coco => CategoryIds::Coco,
+        }
+    }
+}
+
+/// `--depth`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum DepthArg {
+    /// The depth of the lifted mesh, rendered (the paper's pipeline).
+    Rendered,
+    /// A measured depth map (msos predict: --observed-depth; msos batch: the frame's depth).
+    Observed,
+}
+
+/// `--nocs`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum NocsArg {
+    /// The NOCS network.
+    Model,
+    /// A given coordinate image (msos predict: --gt-nocs; msos batch: the frame's coord image).
+    Gt,
+}
+
+/// The maps of `--depth observed` and `--nocs gt`, read and checked against the image size.
+/// `--observed-depth` without `--depth observed` (or the reverse) is an error, not ignored.
+pub(super) fn read_mode_maps(
+    depth: DepthArg,
+    observed_depth: Option<&Path>,
+    nocs: NocsArg,
+    gt_nocs: Option<&Path>,
+    size: ImageSize,
+) -> anyhow::Result<(Option<DepthMap>, Option<NocsMap>)> {
+    let check = |what: &str, path: &Path, got: (u32, u32)| -> anyhow::Result<()> {
+        if got != (size.width, size.height) {
+            bail!("{what} {} is {}x{} but the image is {}x{}", path.display(), got.0, got.1, size.width, size.height);
+        }
+        Ok(())
+    };
+    let depth_map = match (depth, observed_depth) {
+        (DepthArg::Observed, Some(path)) => {
+            let (image, _) = read_depth_png(path).context("reading --observed-depth")?;
+            check("--observed-depth", path, image.dimensions())?;
+            Some(DepthMap::from_depth_mm(&image))
+        }
+        (DepthArg::Observed, None) => bail!("--depth observed needs --observed-depth DEPTH.png"),
+        (DepthArg::Rendered, Some(path)) => bail!("--observed-depth {} is only used with --depth observed", path.display()),
+        (DepthArg::Rendered, None) => None,
+    };
+    let nocs_map = match (nocs, gt_nocs) {
+        (NocsArg::Gt, Some(path)) => {
+            let coord = read_rgb_png(path).context("reading --gt-nocs")?;
+            check("--gt-nocs", path, coord.dimensions())?;
+            Some(NocsMap::from_coord_png(&coord))
+        }
+        (NocsArg::Gt, None) => bail!("--nocs gt needs --gt-nocs COORD.png"),
+        (NocsArg::Model, Some(path)) => bail!("--gt-nocs {} is only used with --nocs gt", path.display()),
+        (NocsArg::Model, None) => None,
+    };
+    Ok((depth_map, nocs_map))
+}
+
+/// The modes over the maps [`read_mode_maps`] read.
+pub(super) fn modes_of<'a>(depth: Option<&'a DepthMap>, nocs: Option<&'a NocsMap>) -> PredictModes<'a> {
+    PredictModes {
+        depth: depth.map_or(DepthSource::Rendered, DepthSource::Observed),
+        nocs: nocs.map_or(NocsSource::Model, NocsSource::Gt),
+    }
 }
 
 fn ms_since(start: Instant) -> f64 {
@@ -116,22 +262,29 @@ pub fn run(args: PredictArgs) -> anyhow::Result<ExitCode> {
     if Intrinsics::preset(&args.intrinsics).is_none() {
         input_files.push(PathBuf::from(&args.intrinsics));
     }
-    input_files.extend(args.detections.iter().chain(&args.sparse_depth).cloned());
+    input_files.extend(args.detections.iter().chain(&args.sparse_depth).chain(&args.observed_depth).chain(&args.gt_nocs).cloned());
+    let (depth_map, nocs_map) = read_mode_maps(args.depth, args.observed_depth.as_deref(), args.nocs, args.gt_nocs.as_deref(), size)?;
     let file_detections = match &args.detections {
         Some(path) => {
-            let (detections, masks) = read_file_detections(path, size)?;
-            input_files.extend(masks);
+            let options = DetectionOptions {
+                image_id: args.image_id.clone(),
+                image_file_name: args.image.file_name().map(|n| n.to_string_lossy().into_owned()),
+                category_ids: args.category_ids.into(),
+            };
+            let (detections, read) = read_file_detections_with(path, size, &options)?;
+            report_detections_read(path, &read);
+            input_files.extend(read.detections.iter().map(|d| d.mask_path.clone()));
             Some(detections)
         }
         None => None,
     };
-    let points = match &args.sparse_depth {
-        Some(path) => Some(read_sparse_depth_json(path).context("reading the sparse depth")?),
+    let sparse = match &args.sparse_depth {
+        Some(path) => Some((path.as_path(), read_sparse_depth(path, size.width, size.height).context("reading the sparse depth")?)),
         None => None,
     };
     // Points are checked against the detections before any model is loaded when both are files.
-    let early_points = match (&file_detections, &points) {
-        (Some(detections), Some(points)) => Some(assign(points, detections, size, args.sparse_depth.as_deref())?),
+    let early_points = match (&file_detections, &sparse) {
+        (Some(detections), Some((path, sparse))) => Some(object_depth_points(sparse, detections, size, path)?),
         _ => None,
     };
     prepare_out_dir(&args.out)?;
@@ -151,7 +304,7 @@ pub fn run(args: PredictArgs) -> anyhow::Result<ExitCode> {
 
     let runtime = Runtime::global(&RuntimeConfig { library_path: args.ort_lib.clone(), threads: None })?;
     let models_dir = args.models.clone().unwrap_or_else(default_models_dir);
-    let networks = ShippedNetworks::load(runtime, &models_dir)?;
+    let networks = ShippedNetworks::load(runtime, &models_dir, !args.no_refine)?;
     let start = Instant::now();
     let (detections, detections_source) = match file_detections {
         Some(detections) => (detections, args.detections.as_ref().map(|p| p.display().to_string()).unwrap_or_default()),
@@ -161,19 +314,23 @@ pub fn run(args: PredictArgs) -> anyhow::Result<ExitCode> {
         }
     };
     let detect_ms = ms_since(start);
-    let depth_points = match (early_points, &points) {
+    let (depth_points, missing_points) = match (early_points, &sparse) {
         (Some(assigned), _) => assigned,
-        (None, Some(points)) => assign(points, &detections, size, args.sparse_depth.as_deref())?,
-        (None, None) => Vec::new(),
+        (None, Some((path, sparse))) => object_depth_points(sparse, &detections, size, path)?,
+        (None, None) => (Vec::new(), Vec::new()),
     };
 
-    let config = PredictConfig::new(networks.crop_size(), args.seed);
-    let prediction = predict_image(&networks, &photo, &intrinsics, &detections, &depth_points, &config)?;
+    let config = PredictConfig { refine_mesh: !args.no_refine, ..PredictConfig::new(networks.crop_size(), args.seed) };
+    let modes = modes_of(depth_map.as_ref(), nocs_map.as_ref());
+    let mut prediction = predict_image(&networks, &photo, &intrinsics, &detections, &depth_points, &modes, &config)?;
+    mark_missing_depth_points(&mut prediction.objects, &missing_points);
 
     let info = RunInfo {
         image: args.image.display().to_string(),
         detections: detections_source,
         sparse_depth: args.sparse_depth.as_ref().map(|p| p.display().to_string()),
+        observed_depth: args.observed_depth.as_ref().map(|p| p.display().to_string()),
+        gt_nocs: args.gt_nocs.as_ref().map(|p| p.display().to_string()),
         seed: args.seed,
         timings_ms: BTreeMap::from([("read_inputs".to_owned(), read_ms), ("detect".to_owned(), detect_ms), ("total".to_owned(), ms_since(total))]),
     };
@@ -197,12 +354,45 @@ fn bind_intrinsics(spec: &str, size: ImageSize) -> anyhow::Result<Intrinsics> {
     Ok(intrinsics.with_size(size)?)
 }
 
-/// The detections of a file, and the mask files they came from.
-fn read_file_detections(path: &Path, size: ImageSize) -> anyhow::Result<(Vec<Detection>, Vec<PathBuf>)> {
-    let inputs = read_detections_json(path, size.width, size.height).context("reading the detections")?;
-    let masks = inputs.iter().map(|d| d.mask_path.clone()).collect();
-    let detections = inputs.into_iter().enumerate().map(|(index, input)| to_detection(input, index, path)).collect::<anyhow::Result<_>>()?;
-    Ok((detections, masks))
+/// The detections of a file (any format of [`read_detections`], default options: NOCS class
+/// ids, one image per file), and the mask files they came from.
+pub(super) fn read_file_detections(path: &Path, size: ImageSize) -> anyhow::Result<(Vec<Detection>, Vec<PathBuf>)> {
+    let (detections, read) = read_file_detections_with(path, size, &DetectionOptions::default())?;
+    Ok((detections, read.detections.into_iter().map(|d| d.mask_path).collect()))
+}
+
+/// The detections of a file as the pipeline takes them, and what the reader found (format,
+/// image id, skipped detections of other COCO classes).
+pub(super) fn read_file_detections_with(path: &Path, size: ImageSize, options: &DetectionOptions) -> anyhow::Result<(Vec<Detection>, DetectionsRead)> {
+    let mut read = read_detections(path, size.width, size.height, options).context("reading the detections")?;
+    // The masks move into the detections; the record keeps the rest (format, ids, mask files).
+    let detections = read
+        .detections
+        .iter_mut()
+        .map(|input| {
+            let mask = std::mem::take(&mut input.mask);
+            Detection::from(DetectionInput { mask, ..input.clone() })
+        })
+        .collect();
+    Ok((detections, read))
+}
+
+/// Says which image of a COCO file was read and which detections were skipped.
+fn report_detections_read(path: &Path, read: &DetectionsRead) {
+    if let Some(id) = &read.image_id {
+        println!("{}: {}, image_id {id}: {} detections", path.display(), read.format.name(), read.detections.len());
+    }
+    if !read.skipped.is_empty() {
+        let mut classes: Vec<String> = read.skipped.iter().map(|s| s.class.clone()).collect();
+        classes.sort();
+        classes.dedup();
+        println!(
+            "{}: skipped {} detections of COCO classes msos does not estimate ({})",
+            path.display(),
+            read.skipped.len(),
+            classes.join(", ")
+        );
+    }
 }
 
 /// Refuses to write an output over one of the run's input files (say, detections saved as
@@ -218,35 +408,38 @@ fn check_no_clobber(files: &[(PathBuf, Vec<u8>)], inputs: &[PathBuf]) -> anyhow:
     Ok(())
 }
 
-fn to_detection(input: DetectionInput, index: usize, path: &Path) -> anyhow::Result<Detection> {
-    let category = category_of(&input.category).with_context(|| {
-        format!(
-            "{}: detection {index}: unknown category {} (bottle, bowl, camera, can, laptop, mug, cup, or a class id 1..6)",
-            path.display(),
-            input.category
-        )
-    })?;
-    let [x_min, y_min, x_max, y_max] = input.bbox;
-    Ok(Detection { category, score: input.score, bbox: PixelBox { x_min, y_min, x_max, y_max }, mask: input.mask })
-}
+/// Per detection its RGB-OD point, and why an object that asked for one got none (both aligned
+/// with the detections; the second empty when every object that asked got one).
+type ObjectDepthPoints = (Vec<Option<DepthPoint>>, Vec<Option<String>>);
 
-/// A category name (case-insensitive; COCO's `cup` is a mug) or class id.
-fn category_of(label: &CategoryLabel) -> Option<Category> {
-    match label {
-        CategoryLabel::Id(id) => Category::from_class_id(*id),
-        CategoryLabel::Name(name) => {
-            let name = name.trim().to_ascii_lowercase();
-            if name == "cup" {
-                return Some(Category::Mug);
+/// Per detection its RGB-OD point and, for one that asked for a point but got none, why
+/// (both aligned with `detections`). JSON points go to the mask that holds them (errors for
+/// points outside the image or in no mask); a depth PNG gives each object the valid pixel of
+/// its mask nearest the mask's centroid.
+fn object_depth_points(
+    sparse: &SparseDepth,
+    detections: &[Detection],
+    size: ImageSize,
+    path: &Path,
+) -> anyhow::Result<ObjectDepthPoints> {
+    match sparse {
+        SparseDepth::Points(points) => Ok((assign(points, detections, size, path)?, Vec::new())),
+        SparseDepth::MapMm(depth_mm) => {
+            let map = DepthMap::from_depth_mm(depth_mm);
+            let mut points = Vec::with_capacity(detections.len());
+            let mut missing = Vec::with_capacity(detections.len());
+            for detection in detections {
+                let point = depth_point_from_map(&detection.mask, &map).with_context(|| format!("sparse depth file {}", path.display()))?;
+                missing.push(point.is_none().then(|| format!("no pixel of the mask has a depth reading in {}", path.display())));
+                points.push(point);
             }
-            Category::ALL.into_iter().find(|c| c.name() == name)
+            Ok((points, missing))
         }
     }
 }
 
-fn assign(points: &[SparseDepthPoint], detections: &[Detection], size: ImageSize, path: Option<&Path>) -> anyhow::Result<Vec<Option<DepthPoint>>> {
-    let name = path.map(|p| p.display().to_string()).unwrap_or_default();
-    assign_depth_points(points, detections, size.width, size.height).with_context(|| format!("sparse depth file {name}"))
+fn assign(points: &[SparseDepthPoint], detections: &[Detection], size: ImageSize, path: &Path) -> anyhow::Result<Vec<Option<DepthPoint>>> {
+    assign_depth_points(points, detections, size.width, size.height).with_context(|| format!("sparse depth file {}", path.display()))
 }
 
 /// Creates the output folder and checks that a file can be written in it, so an unwritable
@@ -274,7 +467,7 @@ fn print_summary(image: &Path, prediction: &ImagePrediction, files: &[(PathBuf, 
                     RgbOdOutcome::Applied { correction, .. } => {
                         format!("  RGB-OD: Z {:.3} → {:.3} m", correction.depth_before_m, correction.depth_after_m)
                     }
-                    RgbOdOutcome::NotApplied { reason, .. } => format!("  RGB-OD not applied: {reason}"),
+                    RgbOdOutcome::NotApplied { reason, .. } | RgbOdOutcome::NoPoint { reason } => format!("  RGB-OD not applied: {reason}"),
                 };
                 println!("{head} ok      t = [{:.3}, {:.3}, {:.3}] m  size = [{:.3}, {:.3}, {:.3}] m{od}", t.x, t.y, t.z, s.x, s.y, s.z);
             }

@@ -18,6 +18,7 @@ use crate::synth::generate::{SynthConfig, generate};
 ///   gts/<split>/<scene>_<frame>.json     poses (RT, scales, handle visibility, 2D boxes)
 ///   obj_models/<split>/<model>.obj       the meshes, in the NOCS object frame
 ///   intrinsics.json                      the camera used (read back by the data-set reader)
+///   synth.json                           per split: the seed, scene and frame counts that made it
 ///
 /// Depth is uint16 millimetres; masks hold instance ids (255 = background); coord holds NOCS
 /// colours with B = (1 − z)·255. The same seed gives the same bytes, whatever the thread count.

@@ -11,7 +11,8 @@
 //!   `gts/*/results_*.pkl`, same stem with `.json`): `{"gt_class_ids": [int], "gt_RTs": [4×4],
 //!   "gt_scales": [[sx, sy, sz]], "gt_handle_visibility": [0|1]}` and optionally
 //!   `"gt_instance_ids": [int]`; the lists are parallel, in the GT order (increasing instance
-//!   id of the non-distractors in the mask), like the records of `tests/data/eval`.
+//!   id of the non-distractors in the mask), like the records of `tests/data/eval`. Other keys
+//!   (the converter adds `"image_id": "<scene>/<frame>"`) are ignored.
 
 use std::path::Path;
 

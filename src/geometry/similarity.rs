@@ -132,7 +132,7 @@ pub fn ransac_similarity<R: Rng + ?Sized>(
             continue;
         }
         let Ok(model) = fit(s.into_iter().zip(t), 3) else { continue };
-        let score = score(&model, source, target, threshold);
+        let Some(score) = score(&model, source, target, threshold, best.as_ref().map_or(0, |b| b.inliers)) else { continue };
         if best.as_ref().is_none_or(|b| score.better_than(b)) {
             budget = adaptive_budget(score.inliers, n, config);
             best = Some(score);
@@ -378,13 +378,27 @@ fn residual_sq(model: &Similarity3<f64>, p: &Point3<f64>, q: &Point3<f64>) -> f6
     (model.transform_point(p) - q).norm_squared() / (model.scaling() * model.scaling())
 }
 
-fn score(model: &Similarity3<f64>, source: &[Point3<f64>], target: &[Point3<f64>], threshold: f64) -> Score {
+/// The model's inliers and their cost, or `None` as soon as it cannot reach `to_beat` inliers.
+///
+/// A model with fewer inliers than the best so far changes nothing (neither the best nor the
+/// adaptive budget), so scoring stops once even all remaining points could not lift it to
+/// `to_beat` (a tie must still be scored in full: the cost breaks it). Most minimal samples hold
+/// an outlier and fall short early, so this skips most of RANSAC's residuals without changing
+/// its result in any bit.
+fn score(model: &Similarity3<f64>, source: &[Point3<f64>], target: &[Point3<f64>], threshold: f64, to_beat: usize) -> Option<Score> {
     let threshold_sq = threshold * threshold;
-    let (inliers, cost) = source.iter().zip(target).fold((0, 0.0), |(count, cost), (p, q)| {
+    let n = source.len();
+    let (mut inliers, mut cost) = (0, 0.0);
+    for (i, (p, q)) in source.iter().zip(target).enumerate() {
         let r = residual_sq(model, p, q);
-        if r <= threshold_sq { (count + 1, cost + r) } else { (count, cost) }
-    });
-    Score { model: *model, inliers, cost }
+        if r <= threshold_sq {
+            inliers += 1;
+            cost += r;
+        } else if inliers + (n - i - 1) < to_beat {
+            return None;
+        }
+    }
+    Some(Score { model: *model, inliers, cost })
 }
 
 fn collect_inliers(

@@ -1,7 +1,12 @@
-//! Input files of `msos predict`: detections (msos's own JSON, masks as PNG files) and sparse
-//! depth points for RGB-OD.
+//! Input files of `msos predict` and `msos batch`: detections (msos's own JSON with PNG masks,
+//! or the COCO formats that Detectron2 / MMDetection write) and sparse depth for RGB-OD (points
+//! in JSON, or a depth PNG).
 //!
-//! # Detections
+//! [`read_detections`] tells the three detection formats apart by their top level: an object
+//! with `"detections"` (ours), an array (COCO results), an object with `"annotations"` (a COCO
+//! annotation file).
+//!
+//! # msos detections
 //!
 //! ```json
 //! {"detections": [
@@ -10,8 +15,8 @@
 //! ]}
 //! ```
 //!
-//! * `category`: a name (`bottle`, `bowl`, `camera`, `can`, `laptop`, `mug`) or a NOCS class id
-//!   (1..=6); resolved by the caller.
+//! * `category`: a name (`bottle`, `bowl`, `camera`, `can`, `laptop`, `mug`, or COCO's `cup`
+//!   for a mug) or a NOCS class id (1..=6); anything else is an error.
 //! * `score`: optional, default 1.
 //! * `bbox`: `[x_min, y_min, x_max, y_max]` in pixels, inclusive of the pixels at both ends
 //!   (columns `x_min..=x_max`), pixel-centre convention of [`crate::geometry::camera`]; it is
@@ -21,6 +26,64 @@
 //!
 //! Unknown keys are errors (a misspelt `"score"` must not silently become 1).
 //!
+//! # COCO results (Detectron2, MMDetection)
+//!
+//! ```json
+//! [{"image_id": 7, "category_id": 47, "bbox": [281.0, 337.2, 62.5, 42.0], "score": 0.93,
+//!   "segmentation": {"size": [480, 640], "counts": "Xk`52f>4L3N2N1O1O..."}}]
+//! ```
+//!
+//! * `image_id`: an integer or a string. A file may hold several images: see *Which image*.
+//! * `category_id` (an integer, see *Category ids*) or `category` (a name, as in our format):
+//!   exactly one of them.
+//! * `bbox`: `[x, y, w, h]` in COCO's continuous coordinates, where `(0, 0)` is the top-left
+//!   **corner** of the top-left pixel. msos puts pixel centres at integers, so COCO's `x` is our
+//!   `x − ½` and the box becomes the inclusive pixel box
+//!   `[x_min, y_min, x_max, y_max] = [x, y, x + w − 1, y + h − 1]` (same width `w`, same centre;
+//!   a tight box of mask columns `c0..=c1` is `x = c0, w = c1 − c0 + 1` and maps back to
+//!   `c0..=c1`). `w, h > 0`; a box that does not meet the image is an error. Optional: without
+//!   it the mask's tight box is used.
+//! * `score`: optional, default 1.
+//! * `segmentation` (required: msos needs each object's mask): RLE `{"size": [h, w], "counts":
+//!   "…"}` compressed (pycocotools' string) or `{"size": [h, w], "counts": [int, …]}`
+//!   uncompressed, column-major, of the image's size; or polygons `[[x1, y1, x2, y2, …], …]` in
+//!   the coordinates of `bbox`, rasterised exactly as pycocotools does and united
+//!   ([`crate::io::coco`] states the rule; identical to pycocotools on the test fixtures).
+//!   A polygon needs at least 3 points and no vertex more than one image size outside the image.
+//! * Ignored, as COCO tools write them: `id`, `area`, `iscrowd`; `file_name` (see *Which image*).
+//!   Other keys are errors.
+//!
+//! # COCO annotation files
+//!
+//! `{"images": [{"id", "file_name", "width", "height"}], "annotations": [entries as above],
+//! "categories": [{"id", "name"}]}` (other top-level keys such as `info` are ignored). With a
+//! `categories` table, `category_id`s are resolved through its names; the selected image's
+//! `width`/`height`, when given, must be the image's.
+//!
+//! # Category ids
+//!
+//! A numeric `category_id` is a **NOCS class id** (1 bottle, 2 bowl, 3 camera, 4 can, 5 laptop,
+//! 6 mug; [`CategoryIds::Nocs`], the default: what a detector trained on CAMERA25 / REAL275
+//! writes), or with [`CategoryIds::Coco`] (`--category-ids coco`) a **COCO id** of a detector
+//! trained on COCO's 80 classes: 44 bottle, 47 cup (→ mug), 51 bowl, 73 laptop (COCO has no
+//! camera or can). Names and a file's own `categories` table need no choice. Detections of the
+//! other COCO classes (`person`, `chair`, …) are not errors but not objects msos estimates: they
+//! are skipped and listed in [`DetectionsRead::skipped`]. An id that is neither (0, 7 in NOCS
+//! mode, 12 in COCO mode) or an unknown name is an error naming the file and the detection.
+//!
+//! # Which image
+//!
+//! A COCO file may hold detections of several images. With `image_id` given
+//! ([`DetectionOptions::image_id`], `--image-id`) that image's are used (an id the file does not
+//! have is an error). Else, with one image id in the file, that one; with several, the one
+//! whose file name (the annotation file's `images[].file_name`, an entry's `file_name`, or a
+//! string `image_id`) is the image's file name or stem
+//! ([`DetectionOptions::image_file_name`]); none or several such is an error that lists the ids.
+//!
+//! Errors name the file, the detection (its index in the file's list) and the problem: bad RLE,
+//! a size other than the image's, an unknown category, a box outside the image, an empty
+//! segmentation.
+//!
 //! # Sparse depth
 //!
 //! ```json
@@ -28,21 +91,33 @@
 //! ```
 //!
 //! `u, v` in pixels (pixel-centre convention; the point's pixel is the nearest pixel centre),
-//! `depth_m` the camera-frame depth (z) in metres.
+//! `depth_m` the camera-frame depth (z) in metres. Or ([`read_sparse_depth`]) a depth PNG:
+//! 16-bit grey, millimetres, 0 = no reading, of the image's size; each object then takes one
+//! pixel of it ([`crate::pipeline::predict::rgbod::depth_point_from_map`]). JSON and PNG are
+//! told apart by the file's content; an extension (`.json`, `.png`) that says otherwise is an
+//! error.
 
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
+use serde::de::IgnoredAny;
 use serde::Deserialize;
+use serde_json::Value;
 
 use super::IoError;
-use super::png::read_mask_png;
+use super::coco::{
+    category_of_name, coco_class_name, decode_counts_string, mask_from_runs, polygon_runs, NamedCategory,
+};
+use super::png::{read_depth_png, read_mask_png, Depth16Image, DepthEncoding};
+use crate::dataset::Category;
 
-/// A detection's category as the file gives it.
-#[derive(Debug, Clone, PartialEq, Eq, Deserialize)]
-#[serde(untagged)]
+/// A detection's category as the file gives it (for messages).
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub enum CategoryLabel {
     /// A NOCS class id.
     Id(u8),
+    /// A COCO category id.
+    CocoId(u16),
     /// A category name.
     Name(String),
 }
@@ -51,23 +126,132 @@ impl std::fmt::Display for CategoryLabel {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             Self::Id(id) => write!(f, "class id {id}"),
+            Self::CocoId(id) => write!(f, "COCO category id {id}"),
             Self::Name(name) => write!(f, "{name:?}"),
         }
     }
 }
 
-/// One detection read from a file, its mask loaded and checked against the image size.
+/// One detection read from a file, its category resolved and its mask checked against the
+/// image size.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DetectionInput {
-    pub category: CategoryLabel,
+    pub category: Category,
+    /// The category as the file wrote it.
+    pub label: CategoryLabel,
     pub score: f32,
-    /// `[x_min, y_min, x_max, y_max]`, inclusive, pixels.
+    /// `[x_min, y_min, x_max, y_max]`, inclusive, pixels (pixel centres at integers).
     pub bbox: [f64; 4],
     /// Row-major, image size, `true` = object.
     pub mask: Vec<bool>,
-    /// Where the mask came from (for messages).
+    /// Where the mask came from: its PNG, or the detections file itself for COCO masks.
     pub mask_path: PathBuf,
 }
+
+/// What numeric `category_id`s of a COCO file mean (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum CategoryIds {
+    /// NOCS class ids 1..=6.
+    #[default]
+    Nocs,
+    /// COCO's ids (44 bottle, 47 cup → mug, 51 bowl, 73 laptop; other COCO classes skipped).
+    Coco,
+}
+
+/// How to read a detections file.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct DetectionOptions {
+    /// The image to take from a COCO file with several (compared as text: `7` and `"7"` match).
+    pub image_id: Option<String>,
+    /// The image's file name (`color.png`), to find it in a COCO file with several images.
+    pub image_file_name: Option<String>,
+    pub category_ids: CategoryIds,
+}
+
+/// Which format a detections file had.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DetectionsFormat {
+    Msos,
+    CocoResults,
+    CocoAnnotations,
+}
+
+impl DetectionsFormat {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Msos => "msos detections",
+            Self::CocoResults => "COCO results",
+            Self::CocoAnnotations => "COCO annotations",
+        }
+    }
+}
+
+/// A detection of a COCO class that is none of the six categories.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SkippedDetection {
+    /// Index in the file's list.
+    pub index: usize,
+    /// The COCO class name.
+    pub class: String,
+}
+
+/// A detections file, read.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DetectionsRead {
+    pub format: DetectionsFormat,
+    /// The image id whose detections these are (COCO files that name one).
+    pub image_id: Option<String>,
+    pub detections: Vec<DetectionInput>,
+    pub skipped: Vec<SkippedDetection>,
+}
+
+/// The per-frame detections file of frame `scene/frame` in a folder of them (`msos batch
+/// --detections DIR`; `scripts/convert_nocs_pkl.py` writes this layout): `DIR/<scene>/<frame>.json`.
+pub fn frame_detections_path(dir: &Path, scene: &str, frame: &str) -> PathBuf {
+    dir.join(scene).join(format!("{frame}.json"))
+}
+
+/// Reads a detections file with the default options (NOCS class ids, one image per file) and
+/// returns its detections; COCO-class detections that are none of the six categories are left
+/// out ([`read_detections`] lists them).
+pub fn read_detections_json(path: &Path, width: u32, height: u32) -> Result<Vec<DetectionInput>, IoError> {
+    Ok(read_detections(path, width, height, &DetectionOptions::default())?.detections)
+}
+
+/// Reads a detections file of any of the three formats (see the module docs) for an image of
+/// `width × height`. Errors name the file, the detection and the problem.
+pub fn read_detections(path: &Path, width: u32, height: u32, options: &DetectionOptions) -> Result<DetectionsRead, IoError> {
+    let text = std::fs::read_to_string(path).map_err(|source| IoError::Read { path: path.to_path_buf(), source })?;
+    let invalid = |message: String| IoError::Invalid { path: path.to_path_buf(), message };
+    let value: Value = serde_json::from_str(&text).map_err(|err| {
+        invalid(format!(
+            "not a detections file ({err}); expected {{\"detections\": [{{\"category\": \"mug\", \"score\": 0.9, \"bbox\": [x_min, y_min, x_max, y_max], \"mask\": \"mask.png\"}}]}} or COCO results [{{\"image_id\", \"category_id\", \"bbox\", \"score\", \"segmentation\"}}]"
+        ))
+    })?;
+    let image = ImageSpec { width, height };
+    match &value {
+        Value::Object(map) if map.contains_key("detections") => {
+            if options.image_id.is_some() {
+                return Err(invalid("an image id was given, but msos detections files hold one image and no ids".into()));
+            }
+            let detections = read_own(&text, path, image)?;
+            Ok(DetectionsRead { format: DetectionsFormat::Msos, image_id: None, detections, skipped: Vec::new() })
+        }
+        Value::Array(_) => read_coco_results(value, path, image, options),
+        Value::Object(map) if map.contains_key("annotations") => read_coco_annotations(value, path, image, options),
+        _ => Err(invalid(
+            "neither msos detections ({\"detections\": [...]}), nor COCO results ([{\"image_id\", \"category_id\", \"bbox\", \"score\", \"segmentation\"}, ...]), nor a COCO annotation file ({\"images\", \"annotations\", \"categories\"})".into(),
+        )),
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+struct ImageSpec {
+    width: u32,
+    height: u32,
+}
+
+// ---- msos's own format ----
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -76,9 +260,16 @@ struct DetectionsFile {
 }
 
 #[derive(Deserialize)]
+#[serde(untagged)]
+enum OwnCategory {
+    Id(u8),
+    Name(String),
+}
+
+#[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct DetectionEntry {
-    category: CategoryLabel,
+    category: OwnCategory,
     #[serde(default = "default_score")]
     score: f32,
     bbox: [f64; 4],
@@ -89,13 +280,9 @@ fn default_score() -> f32 {
     1.0
 }
 
-/// Reads a detections file (see the module docs) for an image of `width × height`. Errors name
-/// the file at fault: malformed JSON, an unknown key, a non-finite or inverted box, a missing or
-/// unreadable mask, a mask of another size.
-pub fn read_detections_json(path: &Path, width: u32, height: u32) -> Result<Vec<DetectionInput>, IoError> {
-    let text = std::fs::read_to_string(path).map_err(|source| IoError::Read { path: path.to_path_buf(), source })?;
+fn read_own(text: &str, path: &Path, image: ImageSpec) -> Result<Vec<DetectionInput>, IoError> {
     let invalid = |message: String| IoError::Invalid { path: path.to_path_buf(), message };
-    let file: DetectionsFile = serde_json::from_str(&text).map_err(|err| {
+    let file: DetectionsFile = serde_json::from_str(text).map_err(|err| {
         invalid(format!(
             "not a detections file ({err}); expected {{\"detections\": [{{\"category\": \"mug\", \"score\": 0.9, \"bbox\": [x_min, y_min, x_max, y_max], \"mask\": \"mask.png\"}}]}}"
         ))
@@ -103,6 +290,23 @@ pub fn read_detections_json(path: &Path, width: u32, height: u32) -> Result<Vec<
     let folder = path.parent().unwrap_or(Path::new(""));
     let mut out = Vec::with_capacity(file.detections.len());
     for (index, entry) in file.detections.into_iter().enumerate() {
+        let label = match entry.category {
+            OwnCategory::Id(id) => CategoryLabel::Id(id),
+            OwnCategory::Name(name) => CategoryLabel::Name(name),
+        };
+        let category = match &label {
+            CategoryLabel::Id(id) => Category::from_class_id(*id),
+            CategoryLabel::Name(name) => match category_of_name(name) {
+                NamedCategory::Ours(category) => Some(category),
+                NamedCategory::OtherCoco | NamedCategory::Unknown => None,
+            },
+            CategoryLabel::CocoId(_) => None,
+        };
+        let Some(category) = category else {
+            return Err(invalid(format!(
+                "detection {index}: unknown category {label} (bottle, bowl, camera, can, laptop, mug, cup, or a class id 1..6)"
+            )));
+        };
         let [x_min, y_min, x_max, y_max] = entry.bbox;
         if !entry.bbox.iter().all(|v| v.is_finite()) || x_min > x_max || y_min > y_max {
             return Err(invalid(format!("detection {index}: bbox {:?} is not [x_min, y_min, x_max, y_max] with min ≤ max", entry.bbox)));
@@ -112,19 +316,22 @@ pub fn read_detections_json(path: &Path, width: u32, height: u32) -> Result<Vec<
         }
         let mask_path = folder.join(&entry.mask);
         let mask = read_mask_png(&mask_path)?;
-        if (mask.width(), mask.height()) != (width, height) {
+        if (mask.width(), mask.height()) != (image.width, image.height) {
             return Err(IoError::Invalid {
                 path: mask_path,
                 message: format!(
-                    "mask of detection {index} in {} is {}x{} but the image is {width}x{height}",
+                    "mask of detection {index} in {} is {}x{} but the image is {}x{}",
                     path.display(),
                     mask.width(),
-                    mask.height()
+                    mask.height(),
+                    image.width,
+                    image.height
                 ),
             });
         }
         out.push(DetectionInput {
-            category: entry.category,
+            category,
+            label,
             score: entry.score,
             bbox: entry.bbox,
             mask: mask.as_raw().iter().map(|&v| v != 0).collect(),
@@ -133,6 +340,403 @@ pub fn read_detections_json(path: &Path, width: u32, height: u32) -> Result<Vec<
     }
     Ok(out)
 }
+
+// ---- COCO formats ----
+
+/// An image id as COCO files write it (an integer, or a string in some tools).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(untagged)]
+enum ImageId {
+    Int(i64),
+    Text(String),
+}
+
+impl ImageId {
+    fn key(&self) -> String {
+        match self {
+            Self::Int(id) => id.to_string(),
+            Self::Text(id) => id.clone(),
+        }
+    }
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CocoEntry {
+    #[serde(default)]
+    image_id: Option<ImageId>,
+    #[serde(default)]
+    category_id: Option<i64>,
+    #[serde(default)]
+    category: Option<String>,
+    #[serde(default)]
+    bbox: Option<[f64; 4]>,
+    #[serde(default)]
+    score: Option<f64>,
+    #[serde(default)]
+    segmentation: Option<Value>,
+    #[serde(default)]
+    file_name: Option<String>,
+    // Written by COCO tools; accepted, not used.
+    #[serde(default, rename = "id")]
+    _id: Option<IgnoredAny>,
+    #[serde(default, rename = "area")]
+    _area: Option<IgnoredAny>,
+    #[serde(default, rename = "iscrowd")]
+    _iscrowd: Option<IgnoredAny>,
+}
+
+#[derive(Deserialize)]
+struct CocoAnnotationFile {
+    #[serde(default)]
+    images: Vec<CocoImage>,
+    annotations: Vec<Value>,
+    #[serde(default)]
+    categories: Option<Vec<CocoCategory>>,
+}
+
+#[derive(Deserialize)]
+struct CocoImage {
+    id: ImageId,
+    #[serde(default)]
+    file_name: Option<String>,
+    #[serde(default)]
+    width: Option<u32>,
+    #[serde(default)]
+    height: Option<u32>,
+}
+
+#[derive(Deserialize)]
+struct CocoCategory {
+    id: i64,
+    name: String,
+}
+
+/// How the `category_id`s of a file are resolved.
+enum IdTable {
+    Mode(CategoryIds),
+    /// The file's own `categories`: id → name.
+    Names(HashMap<i64, String>),
+}
+
+fn parse_entries(values: Vec<Value>, path: &Path) -> Result<Vec<CocoEntry>, IoError> {
+    values
+        .into_iter()
+        .enumerate()
+        .map(|(index, value)| {
+            serde_json::from_value::<CocoEntry>(value).map_err(|err| IoError::Invalid {
+                path: path.to_path_buf(),
+                message: format!(
+                    "detection {index}: {err} (a COCO detection has image_id, category_id or category, bbox [x, y, w, h], score, segmentation)"
+                ),
+            })
+        })
+        .collect()
+}
+
+
+fn read_coco_results(value: Value, path: &Path, image: ImageSpec, options: &DetectionOptions) -> Result<DetectionsRead, IoError> {
+    let Value::Array(values) = value else {
+        return Err(IoError::Invalid { path: path.to_path_buf(), message: "COCO results must be a JSON array".into() });
+    };
+    let entries = parse_entries(values, path)?;
+    if let Some(index) = entries.iter().position(|e| e.image_id.is_none()) {
+        if entries.iter().any(|e| e.image_id.is_some()) {
+            return Err(IoError::Invalid { path: path.to_path_buf(), message: format!("detection {index} has no image_id, but others do") });
+        }
+    }
+    let mut ids = ImageNames::default();
+    for entry in &entries {
+        if let Some(id) = &entry.image_id {
+            ids.add(id.key(), entry.file_name.clone());
+        }
+    }
+    let selected = ids.select(path, options)?;
+    let table = IdTable::Mode(options.category_ids);
+    let mut read = DetectionsRead { format: DetectionsFormat::CocoResults, image_id: selected.clone(), detections: Vec::new(), skipped: Vec::new() };
+    for (index, entry) in entries.into_iter().enumerate() {
+        if selected.is_some() && entry.image_id.as_ref().map(ImageId::key) != selected {
+            continue;
+        }
+        add_entry(&mut read, index, entry, &table, path, image)?;
+    }
+    Ok(read)
+}
+
+fn read_coco_annotations(value: Value, path: &Path, image: ImageSpec, options: &DetectionOptions) -> Result<DetectionsRead, IoError> {
+    let invalid = |message: String| IoError::Invalid { path: path.to_path_buf(), message };
+    let file: CocoAnnotationFile = serde_json::from_value(value).map_err(|err| {
+        invalid(format!("not a COCO annotation file ({err}); expected {{\"images\": [{{\"id\", \"file_name\"}}], \"annotations\": [...], \"categories\": [{{\"id\", \"name\"}}]}}"))
+    })?;
+    let entries = parse_entries(file.annotations, path)?;
+    let mut ids = ImageNames::default();
+    for listed in &file.images {
+        ids.add(listed.id.key(), listed.file_name.clone());
+    }
+    for (index, entry) in entries.iter().enumerate() {
+        match &entry.image_id {
+            Some(id) => ids.add(id.key(), entry.file_name.clone()),
+            None => return Err(invalid(format!("detection {index} has no image_id"))),
+        }
+    }
+    let selected = ids.select(path, options)?;
+    if let Some(listed) = file.images.iter().find(|i| Some(i.id.key()) == selected) {
+        if let (Some(w), Some(h)) = (listed.width, listed.height) {
+            if (w, h) != (image.width, image.height) {
+                return Err(invalid(format!("image {} is {w}x{h} in the file but the image is {}x{}", listed.id.key(), image.width, image.height)));
+            }
+        }
+    }
+    let table = match file.categories {
+        Some(categories) => IdTable::Names(categories.into_iter().map(|c| (c.id, c.name)).collect()),
+        None => IdTable::Mode(options.category_ids),
+    };
+    let mut read = DetectionsRead { format: DetectionsFormat::CocoAnnotations, image_id: selected.clone(), detections: Vec::new(), skipped: Vec::new() };
+    for (index, entry) in entries.into_iter().enumerate() {
+        if entry.image_id.as_ref().map(ImageId::key) != selected {
+            continue;
+        }
+        add_entry(&mut read, index, entry, &table, path, image)?;
+    }
+    Ok(read)
+}
+
+/// The distinct image ids of a COCO file, in file order, each with the names it goes by (the
+/// id itself and any file names given for it).
+#[derive(Default)]
+struct ImageNames {
+    ids: Vec<(String, Vec<String>)>,
+}
+
+impl ImageNames {
+    fn add(&mut self, id: String, file_name: Option<String>) {
+        let position = match self.ids.iter().position(|(k, _)| *k == id) {
+            Some(position) => position,
+            None => {
+                self.ids.push((id.clone(), vec![id]));
+                self.ids.len() - 1
+            }
+        };
+        if let Some(name) = file_name {
+            self.ids[position].1.push(name);
+        }
+    }
+
+    fn listed(&self) -> String {
+        const SHOWN: usize = 10;
+        let mut text: Vec<String> = self.ids.iter().take(SHOWN).map(|(k, _)| k.clone()).collect();
+        if self.ids.len() > SHOWN {
+            text.push(format!("… ({} in all)", self.ids.len()));
+        }
+        text.join(", ")
+    }
+
+    /// The image to read (see the module docs, *Which image*); `None` when the file names none.
+    fn select(&self, path: &Path, options: &DetectionOptions) -> Result<Option<String>, IoError> {
+        let invalid = |message: String| IoError::Invalid { path: path.to_path_buf(), message };
+        if let Some(wanted) = &options.image_id {
+            if self.ids.iter().any(|(k, _)| k == wanted) {
+                return Ok(Some(wanted.clone()));
+            }
+            return Err(invalid(format!("no image with image_id {wanted:?} (image ids in the file: {})", self.listed())));
+        }
+        match self.ids.as_slice() {
+            [] => return Ok(None),
+            [(only, _)] => return Ok(Some(only.clone())),
+            _ => {}
+        }
+        let file = options.image_file_name.as_deref().unwrap_or("");
+        let named: Vec<&String> =
+            self.ids.iter().filter(|(_, names)| !file.is_empty() && names.iter().any(|n| same_image_name(n, file))).map(|(k, _)| k).collect();
+        match named.as_slice() {
+            [one] => Ok(Some((*one).clone())),
+            [] => Err(invalid(format!(
+                "holds detections of {} images (image ids {}) and none is named like the image {file:?}; choose one with --image-id",
+                self.ids.len(),
+                self.listed()
+            ))),
+            many => Err(invalid(format!(
+                "several images are named like {file:?} (image ids {}); choose one with --image-id",
+                many.iter().map(|s| s.as_str()).collect::<Vec<_>>().join(", ")
+            ))),
+        }
+    }
+}
+
+/// Whether a name in a COCO file (a `file_name` or a string image id) names the image file:
+/// the same file name, or the same stem (`color` for `color.png`).
+fn same_image_name(name: &str, image_file: &str) -> bool {
+    let (name, image_file) = (Path::new(name), Path::new(image_file));
+    let stem = |p: &Path| p.file_stem().map(|s| s.to_os_string());
+    name.file_name().is_some() && (name.file_name() == image_file.file_name() || stem(name) == stem(image_file))
+}
+
+/// A category as resolved: what it means, how the file wrote it, and its name (for skips).
+struct Resolved {
+    named: NamedCategory,
+    label: CategoryLabel,
+    class: String,
+}
+
+fn resolve_id(id: i64, table: &IdTable) -> Result<Resolved, String> {
+    match table {
+        IdTable::Mode(CategoryIds::Nocs) => {
+            let category = u8::try_from(id).ok().and_then(Category::from_class_id).ok_or_else(|| {
+                format!("category_id {id} is not a NOCS class id (1 bottle, 2 bowl, 3 camera, 4 can, 5 laptop, 6 mug); for COCO's ids use --category-ids coco")
+            })?;
+            Ok(Resolved { named: NamedCategory::Ours(category), label: CategoryLabel::Id(category.class_id()), class: category.name().into() })
+        }
+        IdTable::Mode(CategoryIds::Coco) => {
+            let coco = u16::try_from(id).ok().and_then(|i| coco_class_name(i).map(|n| (i, n)));
+            let (id, name) = coco.ok_or_else(|| format!("category_id {id} is not a COCO class id (44 bottle, 47 cup, 51 bowl, 73 laptop, …)"))?;
+            Ok(Resolved { named: category_of_name(name), label: CategoryLabel::CocoId(id), class: name.into() })
+        }
+        IdTable::Names(names) => {
+            let name = names.get(&id).ok_or_else(|| format!("category_id {id} is not in the file's categories"))?;
+            Ok(Resolved { named: category_of_name(name), label: CategoryLabel::Name(name.clone()), class: name.clone() })
+        }
+    }
+}
+
+fn add_entry(read: &mut DetectionsRead, index: usize, entry: CocoEntry, table: &IdTable, path: &Path, image: ImageSpec) -> Result<(), IoError> {
+    let invalid = |message: String| IoError::Invalid { path: path.to_path_buf(), message: format!("detection {index}: {message}") };
+    let resolved = match (entry.category_id, &entry.category) {
+        (Some(_), Some(_)) => return Err(invalid("has both category_id and category; give one".into())),
+        (None, None) => return Err(invalid("has no category_id or category".into())),
+        (Some(id), None) => resolve_id(id, table).map_err(invalid)?,
+        (None, Some(name)) => Resolved { named: category_of_name(name), label: CategoryLabel::Name(name.clone()), class: name.clone() },
+    };
+    let category = match resolved.named {
+        NamedCategory::Ours(category) => category,
+        NamedCategory::OtherCoco => {
+            read.skipped.push(SkippedDetection { index, class: resolved.class });
+            return Ok(());
+        }
+        NamedCategory::Unknown => {
+            return Err(invalid(format!(
+                "unknown category {} (bottle, bowl, camera, can, laptop, mug, cup, or another COCO class name)",
+                resolved.label
+            )));
+        }
+    };
+    let score = entry.score.unwrap_or(1.0);
+    if !score.is_finite() {
+        return Err(invalid(format!("score {score} is not finite")));
+    }
+    let Some(segmentation) = &entry.segmentation else {
+        return Err(invalid("has no segmentation (msos needs each object's mask: RLE or polygons)".into()));
+    };
+    let mask = decode_segmentation(segmentation, image).map_err(invalid)?;
+    let bbox = match entry.bbox {
+        Some(bbox) => inclusive_box(bbox, image).map_err(invalid)?,
+        None => tight_box(&mask, image.width).ok_or_else(|| invalid("segmentation covers no pixel".into()))?,
+    };
+    if !mask.iter().any(|&m| m) {
+        return Err(invalid("segmentation covers no pixel (empty mask)".into()));
+    }
+    read.detections.push(DetectionInput { category, label: resolved.label, score: score as f32, bbox, mask, mask_path: path.to_path_buf() });
+    Ok(())
+}
+
+/// COCO `[x, y, w, h]` (corner-origin continuous coordinates) → our inclusive pixel box
+/// `[x, y, x + w − 1, y + h − 1]` (see the module docs).
+fn inclusive_box(bbox: [f64; 4], image: ImageSpec) -> Result<[f64; 4], String> {
+    let [x, y, w, h] = bbox;
+    if !bbox.iter().all(|v| v.is_finite()) || w <= 0.0 || h <= 0.0 {
+        return Err(format!("bbox {bbox:?} is not [x, y, w, h] with w, h > 0"));
+    }
+    let (width, height) = (f64::from(image.width), f64::from(image.height));
+    if x + w <= 0.0 || y + h <= 0.0 || x >= width || y >= height {
+        return Err(format!("bbox [x, y, w, h] = {bbox:?} lies outside the {}x{} image", image.width, image.height));
+    }
+    Ok([x, y, x + w - 1.0, y + h - 1.0])
+}
+
+/// The tight inclusive box of a row-major mask.
+fn tight_box(mask: &[bool], width: u32) -> Option<[f64; 4]> {
+    let w = width as usize;
+    let mut bounds: Option<[usize; 4]> = None;
+    for (k, _) in mask.iter().enumerate().filter(|(_, m)| **m) {
+        let (col, row) = (k % w, k / w);
+        bounds = Some(match bounds {
+            None => [col, row, col, row],
+            Some([x0, y0, x1, y1]) => [x0.min(col), y0.min(row), x1.max(col), y1.max(row)],
+        });
+    }
+    bounds.map(|b| b.map(|v| v as f64))
+}
+
+/// A COCO `segmentation` (RLE of either kind, or polygons) → the row-major mask.
+fn decode_segmentation(segmentation: &Value, image: ImageSpec) -> Result<Vec<bool>, String> {
+    let (width, height) = (image.width, image.height);
+    match segmentation {
+        Value::Object(rle) => {
+            if let Some(key) = rle.keys().find(|k| *k != "size" && *k != "counts") {
+                return Err(format!("RLE segmentation has an unknown key {key:?} (expected \"size\" and \"counts\")"));
+            }
+            let size = rle.get("size").ok_or("RLE segmentation has no \"size\": [h, w]")?;
+            let size: [u64; 2] = serde_json::from_value(size.clone()).map_err(|_| format!("RLE \"size\" {size} is not [h, w]"))?;
+            if size != [u64::from(height), u64::from(width)] {
+                return Err(format!(
+                    "segmentation size [h, w] = [{}, {}] but the image is {width}x{height} (h = {height}, w = {width})",
+                    size[0], size[1]
+                ));
+            }
+            let runs = match rle.get("counts") {
+                Some(Value::String(text)) => decode_counts_string(text).map_err(|err| format!("bad RLE: {err}"))?,
+                Some(Value::Array(items)) => items
+                    .iter()
+                    .enumerate()
+                    .map(|(i, v)| v.as_u64().ok_or_else(|| format!("uncompressed RLE count {i} ({v}) is not a non-negative integer")))
+                    .collect::<Result<_, _>>()?,
+                Some(other) => return Err(format!("RLE \"counts\" {other} is neither a string (compressed) nor a list of integers")),
+                None => return Err("RLE segmentation has no \"counts\"".into()),
+            };
+            mask_from_runs(&runs, height, width).map_err(|err| format!("bad RLE: {err}"))
+        }
+        Value::Array(polygons) => {
+            if polygons.is_empty() {
+                return Err("empty segmentation (no polygon)".into());
+            }
+            let mut mask = vec![false; width as usize * height as usize];
+            for (p, polygon) in polygons.iter().enumerate() {
+                let Some(items) = polygon.as_array() else {
+                    return Err("polygons must be a list of lists [[x1, y1, x2, y2, …], …]".into());
+                };
+                let xy: Vec<f64> = items
+                    .iter()
+                    .map(|v| v.as_f64().filter(|f| f.is_finite()).ok_or_else(|| format!("polygon {p}: {v} is not a number")))
+                    .collect::<Result<_, _>>()?;
+                if xy.len() < 6 || xy.len() % 2 != 0 {
+                    return Err(format!("polygon {p} has {} numbers; a polygon is at least 3 points [x1, y1, x2, y2, x3, y3, …]", xy.len()));
+                }
+                // The outline is walked point by point on a 5× grid: a vertex far outside would
+                // make that walk huge for no pixel.
+                let (w, h) = (f64::from(width), f64::from(height));
+                if let Some(k) = (0..xy.len() / 2).find(|&k| !(-w..=2.0 * w).contains(&xy[2 * k]) || !(-h..=2.0 * h).contains(&xy[2 * k + 1])) {
+                    return Err(format!(
+                        "polygon {p}: vertex ({}, {}) lies more than one image size outside the {width}x{height} image",
+                        xy[2 * k],
+                        xy[2 * k + 1]
+                    ));
+                }
+                let part = mask_from_runs(&polygon_runs(&xy, height, width), height, width)?;
+                for (m, q) in mask.iter_mut().zip(part) {
+                    *m |= q;
+                }
+            }
+            Ok(mask)
+        }
+        other => Err(format!("segmentation {} is neither RLE {{\"size\", \"counts\"}} nor polygons [[x1, y1, …], …]", short(other))),
+    }
+}
+
+fn short(value: &Value) -> String {
+    let text = value.to_string();
+    if text.chars().count() > 40 { format!("{}…", text.chars().take(40).collect::<String>()) } else { text }
+}
+
+// ---- sparse depth ----
 
 /// One observed depth of a sparse-depth file.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
@@ -149,36 +753,90 @@ struct SparseDepthFile {
     points: Vec<SparseDepthPoint>,
 }
 
+/// A sparse-depth input: points, or a depth map to take one pixel per object from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SparseDepth {
+    Points(Vec<SparseDepthPoint>),
+    /// Millimetres, 0 = no reading; the image's size.
+    MapMm(Depth16Image),
+}
+
 /// Reads a sparse-depth file (see the module docs). Errors name the file; which point belongs
 /// to which object (and whether it lies in the image) is checked by the pipeline.
 pub fn read_sparse_depth_json(path: &Path) -> Result<Vec<SparseDepthPoint>, IoError> {
     let text = std::fs::read_to_string(path).map_err(|source| IoError::Read { path: path.to_path_buf(), source })?;
-    let file: SparseDepthFile = serde_json::from_str(&text).map_err(|err| IoError::Invalid {
+    parse_sparse_depth_json(&text, path)
+}
+
+fn parse_sparse_depth_json(text: &str, path: &Path) -> Result<Vec<SparseDepthPoint>, IoError> {
+    let file: SparseDepthFile = serde_json::from_str(text).map_err(|err| IoError::Invalid {
         path: path.to_path_buf(),
-        message: format!("not a sparse-depth file ({err}); expected {{\"points\": [{{\"u\": 320, \"v\": 240, \"depth_m\": 1.2}}]}}"),
+        message: format!("not a sparse-depth file ({err}); expected {{\"points\": [{{\"u\": 320, \"v\": 240, \"depth_m\": 1.2}}]}} or a uint16 depth PNG"),
     })?;
     Ok(file.points)
 }
 
+/// The 8 bytes every PNG file starts with.
+const PNG_SIGNATURE: &[u8; 8] = b"\x89PNG\r\n\x1a\n";
+
+/// Reads a sparse-depth file of either kind (JSON points or a depth PNG, told apart by content)
+/// for an image of `width × height`. Errors: an extension that contradicts the content, a PNG
+/// that is not 16-bit grey or not of the image's size, malformed JSON.
+pub fn read_sparse_depth(path: &Path, width: u32, height: u32) -> Result<SparseDepth, IoError> {
+    let bytes = std::fs::read(path).map_err(|source| IoError::Read { path: path.to_path_buf(), source })?;
+    let invalid = |message: String| IoError::Invalid { path: path.to_path_buf(), message };
+    let is_png = bytes.starts_with(PNG_SIGNATURE);
+    let extension = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    match (is_png, extension.as_deref()) {
+        (true, Some("json")) => Err(invalid("is named .json but is a PNG image; name it .png to use it as a depth map".into())),
+        (false, Some("png")) => Err(invalid("is named .png but is not a PNG image (no PNG signature); a sparse-depth PNG is 16-bit grey, millimetres".into())),
+        (true, _) => {
+            let (depth, encoding) = read_depth_png(path).map_err(|err| match err {
+                IoError::Invalid { path, message } => IoError::Invalid {
+                    path,
+                    message: format!("{message}; a sparse-depth map is a 16-bit grey PNG in millimetres (0 = no reading)"),
+                },
+                other => other,
+            })?;
+            if encoding != DepthEncoding::Uint16Mm {
+                return Err(invalid("is an 8-bit colour PNG; a sparse-depth map is a 16-bit grey PNG in millimetres (0 = no reading)".into()));
+            }
+            if depth.dimensions() != (width, height) {
+                return Err(invalid(format!("depth map is {}x{} but the image is {width}x{height}", depth.width(), depth.height())));
+            }
+            Ok(SparseDepth::MapMm(depth))
+        }
+        (false, _) => {
+            let text = String::from_utf8(bytes).map_err(|_| invalid("is neither a sparse-depth JSON file nor a PNG depth map".into()))?;
+            Ok(SparseDepth::Points(parse_sparse_depth_json(&text, path)?))
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
-    use image::GrayImage;
+    use image::{GrayImage, Luma};
 
     use super::*;
-    use crate::io::png::write_gray_png;
+    use crate::io::coco::{encode_counts_string, runs_from_mask};
+    use crate::io::png::{write_depth_png, write_gray_png};
+
+    fn message(err: &IoError) -> String {
+        format!("{err} {:?}", std::error::Error::source(err).map(|s| s.to_string()))
+    }
 
     #[test]
     fn reads_detections_with_masks_relative_to_the_file() {
         let dir = tempfile::tempdir().unwrap();
         std::fs::create_dir(dir.path().join("m")).unwrap();
-        let mask = GrayImage::from_fn(4, 3, |x, y| image::Luma([if x == 1 && y == 2 { 200 } else { 0 }]));
+        let mask = GrayImage::from_fn(4, 3, |x, y| Luma([if x == 1 && y == 2 { 200 } else { 0 }]));
         write_gray_png(&dir.path().join("m/a.png"), &mask).unwrap();
         let json = dir.path().join("dets.json");
         std::fs::write(&json, r#"{"detections":[{"category":"mug","score":0.5,"bbox":[1,2,1,2],"mask":"m/a.png"},{"category":4,"bbox":[0,0,3,2],"mask":"m/a.png"}]}"#).unwrap();
         let dets = read_detections_json(&json, 4, 3).unwrap();
         assert_eq!(dets.len(), 2);
-        assert_eq!(dets[0].category, CategoryLabel::Name("mug".into()));
-        assert_eq!(dets[1].category, CategoryLabel::Id(4));
+        assert_eq!((dets[0].category, &dets[0].label), (Category::Mug, &CategoryLabel::Name("mug".into())));
+        assert_eq!((dets[1].category, &dets[1].label), (Category::Can, &CategoryLabel::Id(4)));
         assert_eq!((dets[0].score, dets[1].score), (0.5, 1.0));
         assert_eq!(dets[0].mask.iter().position(|&m| m), Some(2 * 4 + 1));
         assert_eq!(dets[0].mask.iter().filter(|&&m| m).count(), 1);
@@ -186,18 +844,160 @@ mod tests {
         // Wrong image size: the error names the mask file and both sizes.
         let err = read_detections_json(&json, 5, 3).unwrap_err().to_string();
         assert!(err.contains("a.png") && err.contains("4x3") && err.contains("5x3"), "{err}");
-        // Malformed JSON, unknown keys, bad boxes, missing masks.
+        // Malformed JSON, unknown keys, bad boxes, missing masks, unknown categories (a COCO
+        // class that is not ours is an error in our own format).
         for (text, needle) in [
             ("{\"detections\": [", "not a detections file"),
             (r#"{"detections":[{"category":"mug","scroe":1,"bbox":[0,0,1,1],"mask":"m/a.png"}]}"#, "scroe"),
             (r#"{"detections":[{"category":"mug","bbox":[3,0,1,1],"mask":"m/a.png"}]}"#, "min ≤ max"),
             (r#"{"detections":[{"category":"mug","bbox":[0,0,1,1],"mask":"m/none.png"}]}"#, "none.png"),
+            (r#"{"detections":[{"category":"person","bbox":[0,0,1,1],"mask":"m/a.png"}]}"#, "detection 0: unknown category \"person\""),
+            (r#"{"detections":[{"category":7,"bbox":[0,0,1,1],"mask":"m/a.png"}]}"#, "class id 7"),
+            ("{\"dets\": []}", "neither msos detections"),
         ] {
             std::fs::write(&json, text).unwrap();
             let err = read_detections_json(&json, 4, 3).unwrap_err();
-            let message = format!("{err} {:?}", std::error::Error::source(&err).map(|s| s.to_string()));
-            assert!(message.contains(needle), "{text}: {message}");
+            assert!(message(&err).contains(needle), "{text}: {}", message(&err));
         }
+        // Our format has no image ids.
+        std::fs::write(&json, r#"{"detections":[]}"#).unwrap();
+        let options = DetectionOptions { image_id: Some("3".into()), ..DetectionOptions::default() };
+        assert!(read_detections(&json, 4, 3, &options).unwrap_err().to_string().contains("image id"));
+    }
+
+    /// A 6×4 (w × h) image; the object is columns 1..=3 of rows 1..=2.
+    fn object_mask() -> Vec<bool> {
+        (0..24).map(|k| (1..=3).contains(&(k % 6)) && (1..=2).contains(&(k / 6))).collect()
+    }
+
+    fn rle_json(mask: &[bool]) -> String {
+        format!(r#"{{"size": [4, 6], "counts": "{}"}}"#, encode_counts_string(&runs_from_mask(mask, 4, 6)))
+    }
+
+    fn read_text(text: &str, options: &DetectionOptions) -> Result<DetectionsRead, IoError> {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("coco.json");
+        std::fs::write(&path, text).unwrap();
+        read_detections(&path, 6, 4, options)
+    }
+
+    #[test]
+    fn coco_results_with_rle_and_polygons_and_the_box_rule() {
+        let mask = object_mask();
+        let runs = runs_from_mask(&mask, 4, 6);
+        let uncompressed = format!("{runs:?}");
+        let text = format!(
+            r#"[{{"image_id": 3, "category_id": 6, "bbox": [1, 1, 3, 2], "score": 0.75, "segmentation": {}}},
+                {{"image_id": 3, "category": "cup", "bbox": [0.5, 1.25, 3.5, 2.5], "segmentation": {{"size": [4, 6], "counts": {uncompressed}}}, "iscrowd": 0, "id": 9, "area": 6}},
+                {{"image_id": 3, "category_id": 2, "segmentation": [[1, 1, 4, 1, 4, 3, 1, 3]]}}]"#,
+            rle_json(&mask)
+        );
+        let read = read_text(&text, &DetectionOptions::default()).unwrap();
+        assert_eq!((read.format, read.image_id.as_deref()), (DetectionsFormat::CocoResults, Some("3")));
+        let d = &read.detections;
+        assert_eq!(d.len(), 3);
+        assert_eq!((d[0].category, d[0].score, &d[0].label), (Category::Mug, 0.75, &CategoryLabel::Id(6)));
+        // The box of mask columns 1..=3, rows 1..=2 in COCO is [1, 1, 3, 2]; back to 1..=3 × 1..=2.
+        assert_eq!(d[0].bbox, [1.0, 1.0, 3.0, 2.0]);
+        assert_eq!(d[1].bbox, [0.5, 1.25, 3.0, 2.75]);
+        assert_eq!((d[1].category, d[1].score), (Category::Mug, 1.0));
+        assert_eq!(d[0].mask, mask);
+        assert_eq!(d[1].mask, mask);
+        // The polygon around pixel columns 1..=3 and rows 1..=2 (corners at 1 and 4, 1 and 3)
+        // holds their centres; no bbox: the mask's tight box.
+        assert_eq!((d[2].category, &d[2].mask, d[2].bbox), (Category::Bowl, &mask, [1.0, 1.0, 3.0, 2.0]));
+    }
+
+    #[test]
+    fn category_ids_follow_the_chosen_table_and_other_coco_classes_are_skipped() {
+        let det = |category: &str| format!(r#"{{"image_id": 1, {category}, "bbox": [1, 1, 3, 2], "segmentation": {}}}"#, rle_json(&object_mask()));
+        let text = format!("[{}, {}, {}]", det(r#""category_id": 47"#), det(r#""category_id": 1"#), det(r#""category_id": 73"#));
+        let coco = DetectionOptions { category_ids: CategoryIds::Coco, ..DetectionOptions::default() };
+        let read = read_text(&text, &coco).unwrap();
+        let got: Vec<(Category, CategoryLabel)> = read.detections.iter().map(|d| (d.category, d.label.clone())).collect();
+        assert_eq!(got, vec![(Category::Mug, CategoryLabel::CocoId(47)), (Category::Laptop, CategoryLabel::CocoId(73))]);
+        assert_eq!(read.skipped, vec![SkippedDetection { index: 1, class: "person".into() }]);
+        // The same file with NOCS ids: 47 is no NOCS class, and the error says what to do.
+        let err = read_text(&text, &DetectionOptions::default()).unwrap_err().to_string();
+        assert!(err.contains("coco.json") && err.contains("detection 0") && err.contains("--category-ids coco"), "{err}");
+        let err = read_text(&format!("[{}]", det(r#""category_id": 12"#)), &coco).unwrap_err().to_string();
+        assert!(err.contains("detection 0") && err.contains("not a COCO class id"), "{err}");
+        let err = read_text(&format!("[{}]", det(r#""category": "teapot""#)), &coco).unwrap_err().to_string();
+        assert!(err.contains("unknown category \"teapot\""), "{err}");
+        // Names of other COCO classes are skipped in either mode.
+        let read = read_text(&format!("[{}]", det(r#""category": "chair""#)), &DetectionOptions::default()).unwrap();
+        assert_eq!((read.detections.len(), read.skipped.len()), (0, 1));
+    }
+
+    #[test]
+    fn several_images_are_chosen_by_id_or_file_name() {
+        let det = |id: &str, name: &str| format!(r#"{{"image_id": {id}, "category_id": 1, "file_name": "{name}", "segmentation": {}}}"#, rle_json(&object_mask()));
+        let text = format!("[{}, {}, {}]", det("1", "a/color.png"), det("2", "other.png"), det("2", "other.png"));
+        let err = read_text(&text, &DetectionOptions::default()).unwrap_err().to_string();
+        assert!(err.contains("coco.json") && err.contains("2 images (image ids 1, 2)") && err.contains("--image-id"), "{err}");
+        let by_id = DetectionOptions { image_id: Some("2".into()), ..DetectionOptions::default() };
+        assert_eq!(read_text(&text, &by_id).unwrap().detections.len(), 2);
+        let by_name = DetectionOptions { image_file_name: Some("color.png".into()), ..DetectionOptions::default() };
+        let read = read_text(&text, &by_name).unwrap();
+        assert_eq!((read.image_id.as_deref(), read.detections.len()), (Some("1"), 1));
+        let missing = DetectionOptions { image_id: Some("5".into()), ..DetectionOptions::default() };
+        assert!(read_text(&text, &missing).unwrap_err().to_string().contains("no image with image_id \"5\""));
+        // String ids that are file stems.
+        let text = format!("[{}, {}]", det(r#""scene_1/0005""#, "x"), det(r#""color""#, "y"));
+        assert_eq!(read_text(&text, &by_name).unwrap().image_id.as_deref(), Some("color"));
+
+        // A COCO annotation file: the images table names the files, the categories table the ids.
+        let text = format!(
+            r#"{{"info": {{}}, "images": [{{"id": 4, "file_name": "color.png", "width": 6, "height": 4}}, {{"id": 5, "file_name": "b.png"}}],
+                "categories": [{{"id": 1, "name": "cup"}}, {{"id": 2, "name": "person"}}],
+                "annotations": [{}, {}, {}]}}"#,
+            det("4", "color.png").replace(r#""category_id": 1"#, r#""category_id": 1, "iscrowd": 0"#),
+            det("4", "color.png").replace(r#""category_id": 1"#, r#""category_id": 2"#),
+            det("5", "b.png")
+        );
+        let read = read_text(&text, &by_name).unwrap();
+        assert_eq!((read.format, read.image_id.as_deref()), (DetectionsFormat::CocoAnnotations, Some("4")));
+        assert_eq!((read.detections.len(), read.detections[0].category, read.skipped.len()), (1, Category::Mug, 1));
+        let wrong_size = text.replace(r#""width": 6"#, r#""width": 7"#);
+        assert!(read_text(&wrong_size, &by_name).unwrap_err().to_string().contains("7x4 in the file"));
+    }
+
+    #[test]
+    fn malformed_coco_detections_are_errors_naming_file_and_index() {
+        let good = rle_json(&object_mask());
+        let cases: Vec<(String, &str)> = vec![
+            (r#"[{"image_id": 1, "category_id": 1, "segmentation": {"size": [4, 6], "counts": "a~"}}]"#.into(), "bad RLE"),
+            (r#"[{"image_id": 1, "category_id": 1, "segmentation": {"size": [4, 6], "counts": [3, 4]}}]"#.into(), "sum to 7"),
+            (r#"[{"image_id": 1, "category_id": 1, "segmentation": {"size": [4, 6], "counts": [3, -4]}}]"#.into(), "not a non-negative integer"),
+            (r#"[{"image_id": 1, "category_id": 1, "segmentation": {"size": [480, 640], "counts": "PPYo1"}}]"#.into(), "[h, w] = [480, 640] but the image is 6x4"),
+            (r#"[{"image_id": 1, "category_id": 1, "segmentation": {"counts": "3"}}]"#.into(), "no \"size\""),
+            (r#"[{"image_id": 1, "category_id": 1, "segmentation": []}]"#.into(), "empty segmentation"),
+            (r#"[{"image_id": 1, "category_id": 1, "segmentation": [[1, 1, 2, 2]]}]"#.into(), "at least 3 points"),
+            (r#"[{"image_id": 1, "category_id": 1, "segmentation": [1, 1, 2, 2, 3, 1]}]"#.into(), "list of lists"),
+            (r#"[{"image_id": 1, "category_id": 1, "segmentation": [[1, 1, 2, 2, 1e9, 1]]}]"#.into(), "outside the 6x4 image"),
+            (r#"[{"image_id": 1, "category_id": 1, "segmentation": [[0.1, 0.1, 0.2, 0.1, 0.2, 0.2]]}]"#.into(), "covers no pixel"),
+            (r#"[{"image_id": 1, "category_id": 1, "segmentation": "x"}]"#.into(), "neither RLE"),
+            (r#"[{"image_id": 1, "category_id": 1}]"#.into(), "no segmentation"),
+            (format!(r#"[{{"image_id": 1, "category_id": 1, "bbox": [10, 1, 2, 2], "segmentation": {good}}}]"#), "lies outside the 6x4 image"),
+            (format!(r#"[{{"image_id": 1, "category_id": 1, "bbox": [1, 1, 0, 2], "segmentation": {good}}}]"#), "w, h > 0"),
+            (format!(r#"[{{"image_id": 1, "category_id": 0, "segmentation": {good}}}]"#), "not a NOCS class id"),
+            (format!(r#"[{{"image_id": 1, "segmentation": {good}}}]"#), "no category_id or category"),
+            (format!(r#"[{{"image_id": 1, "category_id": 1, "category": "mug", "segmentation": {good}}}]"#), "both category_id and category"),
+            (format!(r#"[{{"image_id": 1, "category_id": 1, "scroe": 1, "segmentation": {good}}}]"#), "scroe"),
+            (format!(r#"[{{"image_id": 1, "category_id": 1.5, "segmentation": {good}}}]"#), "detection 0"),
+            (format!(r#"[{{"image_id": 1, "category_id": 1, "segmentation": {good}}}, {{"category_id": 1, "segmentation": {good}}}]"#), "detection 1 has no image_id"),
+        ];
+        for (text, needle) in cases {
+            let err = read_text(&text, &DetectionOptions::default()).unwrap_err().to_string();
+            assert!(err.contains("coco.json") && err.contains(needle), "{text}: {err}");
+            assert!(err.contains("detection "), "{text}: {err}");
+        }
+        assert_eq!(read_text("[]", &DetectionOptions::default()).unwrap().detections, vec![]);
+    }
+
+    #[test]
+    fn frame_files_are_scene_then_frame() {
+        assert_eq!(frame_detections_path(Path::new("d"), "scene_1", "0007"), Path::new("d/scene_1/0007.json"));
     }
 
     #[test]
@@ -206,11 +1006,39 @@ mod tests {
         let path = dir.path().join("pt.json");
         std::fs::write(&path, r#"{"points":[{"u":1.5,"v":2,"depth_m":0.75}]}"#).unwrap();
         assert_eq!(read_sparse_depth_json(&path).unwrap(), vec![SparseDepthPoint { u: 1.5, v: 2.0, depth_m: 0.75 }]);
+        assert_eq!(read_sparse_depth(&path, 4, 3).unwrap(), SparseDepth::Points(vec![SparseDepthPoint { u: 1.5, v: 2.0, depth_m: 0.75 }]));
         for text in [r#"{"points":[{"u":1,"v":2}]}"#, r#"{"points":[{"u":1,"v":2,"depth":1}]}"#, "[1, 2]", "{\"points\": [{\"u\": NaN}]}"] {
             std::fs::write(&path, text).unwrap();
             let err = read_sparse_depth_json(&path).unwrap_err().to_string();
             assert!(err.contains("pt.json") && err.contains("not a sparse-depth file"), "{text}: {err}");
         }
         assert!(read_sparse_depth_json(&dir.path().join("missing.json")).unwrap_err().to_string().contains("missing.json"));
+    }
+
+    #[test]
+    fn sparse_depth_png_is_told_by_content_and_checked() {
+        let dir = tempfile::tempdir().unwrap();
+        let depth = Depth16Image::from_fn(4, 3, |x, _| Luma([x as u16 * 500]));
+        let png = dir.path().join("d.png");
+        write_depth_png(&png, &depth).unwrap();
+        assert_eq!(read_sparse_depth(&png, 4, 3).unwrap(), SparseDepth::MapMm(depth.clone()));
+        // Content decides an unknown extension.
+        let other = dir.path().join("d.depth");
+        std::fs::copy(&png, &other).unwrap();
+        assert!(matches!(read_sparse_depth(&other, 4, 3).unwrap(), SparseDepth::MapMm(_)));
+        let err = |path: &Path, w: u32| message(&read_sparse_depth(path, w, 3).unwrap_err());
+        assert!(err(&png, 5).contains("d.png") && err(&png, 5).contains("4x3 but the image is 5x3"));
+        let named_json = dir.path().join("d.json");
+        std::fs::copy(&png, &named_json).unwrap();
+        assert!(err(&named_json, 4).contains("is named .json but is a PNG"));
+        let fake = dir.path().join("fake.png");
+        std::fs::write(&fake, r#"{"points": []}"#).unwrap();
+        assert!(err(&fake, 4).contains("is named .png but is not a PNG"));
+        let colour = dir.path().join("c.png");
+        write_gray_png(&colour, &GrayImage::new(4, 3)).unwrap();
+        assert!(err(&colour, 4).contains("16-bit grey"), "{}", err(&colour, 4));
+        let binary = dir.path().join("b.bin");
+        std::fs::write(&binary, [0xff, 0xfe, 0x00]).unwrap();
+        assert!(err(&binary, 4).contains("neither a sparse-depth JSON file nor a PNG"));
     }
 }

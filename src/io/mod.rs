@@ -1,9 +1,11 @@
-//! File formats: intrinsics JSON, glTF binary meshes, depth PNGs, and atomic writes.
+//! File formats: intrinsics JSON, glTF binary meshes, depth PNGs, detections (ours and COCO's),
+//! and atomic writes.
 //!
 //! Everything that touches the file system for a format lives here, so the geometry core stays
 //! free of I/O and every reader names the file it failed on.
 
 pub mod atomic;
+pub mod coco;
 pub mod detections;
 pub mod error;
 pub mod glb;

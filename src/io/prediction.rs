@@ -4,7 +4,10 @@
 //!
 //! Top level ([`PredictionFile`]): `schema`, `image` (the path as given), `image_size`
 //! `[width, height]`, `intrinsics` `{fx, fy, cx, cy}`, `detections` (`"detector"` or the
-//! detections file), `sparse_depth` (the file or `null`), `seed`, `outputs` (file names written
+//! detections file), `sparse_depth` (the file or `null`), `depth_source` (`"rendered"`: the pose
+//! is solved against the rendered mesh depth `D_r`; `"observed"`: against the measured depth
+//! map `observed_depth`, the RGB-D NOCS pipeline), `nocs_source` (`"model"`: the NOCS network;
+//! `"gt"`: the given coordinate map `gt_nocs`), `seed`, `outputs` (file names written
 //! beside the JSON), `timings_ms` (stage → milliseconds for the whole image: `read_inputs`,
 //! `detect`, `crop`, `msos_network`, `nocs_network`, `objects`, `write_outputs`, `total`), and
 //! `objects`.
@@ -14,20 +17,21 @@
 //! | key | meaning |
 //! |---|---|
 //! | `index` | position in the detections (file order, or the detector's by descending score) |
-//! | `status` | `"ok"` or `"failed"`; a failed object has `failed_stage` (`input`, `crop`, `shape`, `lift`, `render`, `pose`) and `reason`, and **no pose**: every pose field is `null` |
+//! | `status` | `"ok"` or `"failed"`; a failed object has `failed_stage` (`input`, `crop`, `shape`, `refine`, `lift`, `render`, `pose`) and `reason`, and **no pose**: every pose field is `null` |
 //! | `category`, `class_id`, `score` | the detection's class (NOCS ids 1..6) and score |
 //! | `bbox` | `[x_min, y_min, x_max, y_max]`, inclusive pixels |
 //! | `mask_area_px` | pixels of the mask |
 //! | `z_noce`, `r_norm`, `tau` | the MSOS network's outputs and the crop's `τ = H_o / P` |
 //! | `network_depth_m`, `network_radius_m` | `Z = z_noce·f/τ`, `R = r_norm·Z` |
+//! | `mesh_refined` | whether the mesh is the graph-conv refinement's (`true`) or the cubified voxels (`false`, refinement off); `null` when the shape stage did not finish |
 //! | `depth_m`, `radius_m`, `center_m` | the lifted object: centre depth `Z` (= `network_depth_m`, or `Z̃` after RGB-OD), radius `R` after the box fit, centre `(x, y, z)` in the camera frame |
 //! | `camera_from_object` | `{rotation: 3×3 row-major, translation_m: [x, y, z], scale_m: s}`: the NOCS object frame (y up, unit box diagonal) → the OpenCV camera frame, metres; `s` = metric box diagonal |
 //! | `size_m` | metric box extents along the object axes, `s · scales` |
 //! | `RT`, `scales` | the NOCS pose record: `RT = [s·R \| t; 0 0 0 1]` (4×4 row-major), `scales` = unit-diagonal extents (`2·max\|nocs\|` per axis over the RANSAC inliers) |
 //! | `correspondences`, `inliers` | NOCS ↔ rendered-depth pairs (mask ∩ rendered mesh) and RANSAC inliers |
-//! | `rgb_od` | `{requested, applied, reason, pixel [col, row], observed_depth_m, rendered_depth_m, depth_before_m, depth_after_m, radius_before_m, radius_after_m}`; when `requested` but not `applied`, `reason` says why and the RGB result is kept |
+//! | `rgb_od` | `{requested, applied, reason, pixel [col, row], observed_depth_m, rendered_depth_m, depth_before_m, depth_after_m, radius_before_m, radius_after_m}`; when `requested` but not `applied`, `reason` says why and the RGB result is kept (`pixel` `null`: the object got no depth point, e.g. no reading on its mask in a `--sparse-depth` PNG) |
 //! | `mesh_glb` | the object's `.glb` file (ok objects only) |
-//! | `timings_ms` | per-object stages: `shape`, `lift`, `render`, `pose`, `rgb_od` |
+//! | `timings_ms` | per-object stages: `shape`, `refine`, `lift`, `render`, `pose`, `rgb_od` |
 
 use std::collections::BTreeMap;
 
@@ -46,10 +50,30 @@ pub struct PredictionFile {
     pub intrinsics: IntrinsicsRecord,
     pub detections: String,
     pub sparse_depth: Option<String>,
+    /// `"rendered"` or `"observed"` (files written before the field existed: rendered).
+    #[serde(default = "default_depth_source")]
+    pub depth_source: String,
+    /// The observed depth file, with `depth_source` `"observed"`.
+    #[serde(default)]
+    pub observed_depth: Option<String>,
+    /// `"model"` or `"gt"` (files written before the field existed: model).
+    #[serde(default = "default_nocs_source")]
+    pub nocs_source: String,
+    /// The GT coordinate file, with `nocs_source` `"gt"`.
+    #[serde(default)]
+    pub gt_nocs: Option<String>,
     pub seed: u64,
     pub outputs: OutputsRecord,
     pub timings_ms: BTreeMap<String, f64>,
     pub objects: Vec<ObjectRecord>,
+}
+
+fn default_depth_source() -> String {
+    "rendered".to_owned()
+}
+
+fn default_nocs_source() -> String {
+    "model".to_owned()
 }
 
 /// Pinhole intrinsics, pixels.
@@ -122,6 +146,9 @@ pub struct ObjectRecord {
     pub tau: Option<f64>,
     pub network_depth_m: Option<f64>,
     pub network_radius_m: Option<f64>,
+    /// Absent in files written before the refinement stage existed.
+    #[serde(default)]
+    pub mesh_refined: Option<bool>,
     pub depth_m: Option<f64>,
     pub radius_m: Option<f64>,
     pub center_m: Option<[f64; 3]>,
@@ -166,6 +193,7 @@ mod tests {
             tau: None,
             network_depth_m: None,
             network_radius_m: None,
+            mesh_refined: None,
             depth_m: None,
             radius_m: None,
             center_m: None,
@@ -186,6 +214,10 @@ mod tests {
             intrinsics: IntrinsicsRecord { fx: 577.5, fy: 577.5, cx: 319.5, cy: 239.5 },
             detections: "detector".into(),
             sparse_depth: None,
+            depth_source: "observed".into(),
+            observed_depth: Some("depth.png".into()),
+            nocs_source: "model".into(),
+            gt_nocs: None,
             seed: 7,
             outputs: OutputsRecord {
                 json: "color.json".into(),

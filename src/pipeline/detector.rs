@@ -18,6 +18,8 @@
 
 use std::collections::VecDeque;
 
+use rayon::prelude::*;
+
 use super::PipelineError;
 use super::crop::{PixelBox, RGB_MEAN, RGB_STD};
 use crate::dataset::Category;
@@ -50,6 +52,14 @@ pub struct Detection {
     pub bbox: PixelBox,
     /// Row-major, image size.
     pub mask: Vec<bool>,
+}
+
+impl From<crate::io::detections::DetectionInput> for Detection {
+    /// A detection read from a file (its category resolved, its mask checked by the reader).
+    fn from(input: crate::io::detections::DetectionInput) -> Self {
+        let [x_min, y_min, x_max, y_max] = input.bbox;
+        Self { category: input.category, score: input.score, bbox: PixelBox { x_min, y_min, x_max, y_max }, mask: input.mask }
+    }
 }
 
 /// The detector input for an RGB image (row-major, 3 bytes a pixel), resized to `out_w × out_h`.
@@ -131,31 +141,48 @@ pub fn detections_from_logits(
             ),
         });
     }
-    // Per image pixel: foreground flag, class probabilities, and the boundary flag.
+    // Per image pixel: foreground flag and, on the foreground, class probabilities and the
+    // boundary flag.
     let mut foreground = vec![false; w * h];
     let mut probs = vec![[0.0f32; BOUNDARY_CHANNEL]; w * h];
     let mut edge = vec![false; w * h];
     let (sx, sy) = (out_w as f64 / w as f64, out_h as f64 / h as f64);
-    let mut channel = [0.0f32; OUTPUT_CHANNELS];
-    for row in 0..h {
-        let y = ((row as f64 + 0.5) * sy - 0.5).clamp(0.0, out_h as f64 - 1.0);
-        for col in 0..w {
-            let x = ((col as f64 + 0.5) * sx - 0.5).clamp(0.0, out_w as f64 - 1.0);
-            for (c, value) in channel.iter_mut().enumerate() {
-                *value = bilinear_plane(&logits[c * plane..(c + 1) * plane], out_w, out_h, x, y);
+    // The sample position, and so the bilinear taps and weights, depend on the column alone:
+    // computed once per column instead of once per pixel and channel.
+    let columns: Vec<Taps> = (0..w).map(|col| Taps::new(((col as f64 + 0.5) * sx - 0.5).clamp(0.0, out_w as f64 - 1.0), out_w)).collect();
+    // Rows are independent: in parallel, with the same arithmetic per pixel as one at a time.
+    foreground
+        .par_chunks_mut(w)
+        .zip(probs.par_chunks_mut(w))
+        .zip(edge.par_chunks_mut(w))
+        .enumerate()
+        .for_each(|(row, ((foreground, probs), edge))| {
+            let y = Taps::new(((row as f64 + 0.5) * sy - 0.5).clamp(0.0, out_h as f64 - 1.0), out_h);
+            let sample = |c: usize, x: &Taps| {
+                let logits = &logits[c * plane..(c + 1) * plane];
+                bilinear_taps(x, &y, |a, b| logits[b * out_w + a])
+            };
+            let mut channel = [0.0f32; BOUNDARY_CHANNEL];
+            for (col, x) in columns.iter().enumerate() {
+                for (c, value) in channel.iter_mut().enumerate() {
+                    *value = sample(c, x);
+                }
+                let max = channel.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+                foreground[col] = channel[0] < max;
+                // Probabilities and the boundary flag are only ever read on foreground pixels
+                // (component labelling and class means); the exponentials are most of the cost.
+                if !foreground[col] {
+                    continue;
+                }
+                let mut sum = 0.0f32;
+                for c in 0..BOUNDARY_CHANNEL {
+                    probs[col][c] = (channel[c] - max).exp();
+                    sum += probs[col][c];
+                }
+                probs[col].iter_mut().for_each(|p| *p /= sum);
+                edge[col] = sigmoid(sample(BOUNDARY_CHANNEL, x)) > config.boundary_threshold;
             }
-            let max = channel[..BOUNDARY_CHANNEL].iter().copied().fold(f32::NEG_INFINITY, f32::max);
-            let k = row * w + col;
-            let mut sum = 0.0f32;
-            for c in 0..BOUNDARY_CHANNEL {
-                probs[k][c] = (channel[c] - max).exp();
-                sum += probs[k][c];
-            }
-            probs[k].iter_mut().for_each(|p| *p /= sum);
-            foreground[k] = channel[0] < max;
-            edge[k] = sigmoid(channel[BOUNDARY_CHANNEL]) > config.boundary_threshold;
-        }
-    }
+        });
     let components = label_components(&foreground, &edge, w, h);
     let mut detections = Vec::new();
     for pixels in &components {
@@ -241,17 +268,30 @@ fn bilinear(rgb: &[u8], width: u32, height: u32, u: f64, v: f64) -> [f32; 3] {
     out
 }
 
-fn bilinear_plane(plane: &[f32], w: usize, h: usize, x: f64, y: f64) -> f32 {
-    bilinear_clamped(w, h, x, y, |a, b| plane[b * w + a])
-}
-
 /// Bilinear interpolation of `at(col, row)` on a `w × h` grid at an in-range point `(x, y)`;
 /// the far neighbours are clamped to the last column / row.
 fn bilinear_clamped(w: usize, h: usize, x: f64, y: f64, at: impl Fn(usize, usize) -> f32) -> f32 {
-    let (x0, y0) = (x.floor() as usize, y.floor() as usize);
-    let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
-    let (fx, fy) = ((x - x0 as f64) as f32, (y - y0 as f64) as f32);
-    (1.0 - fy) * ((1.0 - fx) * at(x0, y0) + fx * at(x1, y0)) + fy * ((1.0 - fx) * at(x0, y1) + fx * at(x1, y1))
+    bilinear_taps(&Taps::new(x, w), &Taps::new(y, h), at)
+}
+
+/// The two grid lines around an in-range coordinate along one axis (the far one clamped to the
+/// last line), and the weight of the far one.
+struct Taps {
+    near: usize,
+    far: usize,
+    weight: f32,
+}
+
+impl Taps {
+    fn new(x: f64, n: usize) -> Self {
+        let near = x.floor() as usize;
+        Self { near, far: (near + 1).min(n - 1), weight: (x - near as f64) as f32 }
+    }
+}
+
+fn bilinear_taps(x: &Taps, y: &Taps, at: impl Fn(usize, usize) -> f32) -> f32 {
+    let (fx, fy) = (x.weight, y.weight);
+    (1.0 - fy) * ((1.0 - fx) * at(x.near, y.near) + fx * at(x.far, y.near)) + fy * ((1.0 - fx) * at(x.near, y.far) + fx * at(x.far, y.far))
 }
 
 #[cfg(test)]

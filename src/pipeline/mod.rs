@@ -3,12 +3,16 @@
 //!
 //! [`runtime`] finds and loads ONNX Runtime; [`models`] holds the model wrappers, which are the
 //! only code in msos that touches `ort`.
+//! [`predict`] is one image's pipeline; [`batch`] turns data-set frames into its inputs and its
+//! results into benchmark records (`msos batch`).
 
+pub mod batch;
 pub mod crop;
 pub mod detector;
 pub mod error;
 pub mod models;
 pub mod predict;
+pub mod refine;
 pub mod runtime;
 pub mod targets;
 pub mod training;

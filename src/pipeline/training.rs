@@ -9,7 +9,14 @@
 //!   fixed seed, so targets are deterministic;
 //! * `z_noce`, `r_norm`: from the GT pose's centre depth `Z` and radius `R = s/2`;
 //! * `nocs`: the coord map resampled onto the crop by nearest pixel, as decoded colours
-//!   (`x, y, z` + 0.5) scaled to `0..=255`, with `nocs_valid` = the instance's own mask pixels.
+//!   (`x, y, z` + 0.5) scaled to `0..=255`, with `nocs_valid` = the instance's own mask pixels;
+//! * `refine` ([`RefineSample`]): for the graph-conv refinement stage, the coarse mesh made from
+//!   the voxel target exactly as inference makes it from predicted voxels
+//!   ([`mesh_from_occupancy`], then [`mesh_edges`]), its [`CropProjection`] from the GT `r_norm`,
+//!   and [`REFINE_TARGET_SAMPLES`] points and normals of the GT surface (fixed seed). Mesh R-CNN
+//!   refines cubified *predicted* voxels in training; refining the GT voxels' cubified mesh
+//!   teaches the same thing (pull a voxel surface onto the true one) without running the MSOS
+//!   network while cutting crops.
 
 use crate::dataset::Frame;
 use crate::dataset::frame::{FrameInstance, MASK_BACKGROUND};
@@ -21,10 +28,15 @@ use rand::SeedableRng;
 use super::PipelineError;
 use super::crop::{crop_detection, CropConfig, PixelBox};
 use super::detector::{detector_input, detector_labels};
+use super::predict::shape::mesh_from_occupancy;
+use super::refine::{mesh_edges, CropProjection};
 use super::targets::{focal_px, r_norm, view_from_object, z_noce};
 
 /// Surface points sampled per mesh to mark the voxels the surface passes through.
 pub const SURFACE_SAMPLES: usize = 40_000;
+
+/// GT surface samples per instance for the refinement stage's chamfer and normal losses.
+pub const REFINE_TARGET_SAMPLES: usize = 2048;
 
 /// Settings of the per-instance samples.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -55,6 +67,28 @@ pub struct InstanceSample {
     pub radius_m: f32,
     pub tau: f32,
     pub focal_px: f32,
+    /// The instance's box (of its GT mask) and crop window in the frame, for evaluating the
+    /// later pipeline stages on the sample.
+    pub bbox: PixelBox,
+    pub window: super::crop::CropWindow,
+    pub refine: RefineSample,
+}
+
+/// The refinement stage's sample of one instance (see the module docs). Everything is in the
+/// normalised view frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RefineSample {
+    /// Coarse mesh vertices `[V, 3]`.
+    pub coarse_vertices: Vec<f32>,
+    /// Its triangles `[F, 3]`, counter-clockwise from outside.
+    pub coarse_faces: Vec<i32>,
+    /// Its undirected edges `[E, 2]`.
+    pub coarse_edges: Vec<i32>,
+    /// [`CropProjection::to_array`].
+    pub projection: [f32; 5],
+    /// GT surface points and their unit normals, `[S, 3]` each.
+    pub target_points: Vec<f32>,
+    pub target_normals: Vec<f32>,
 }
 
 /// Why an instance gave no sample (not an error: the frame is fine).
@@ -94,6 +128,10 @@ pub fn instance_sample(frame: &Frame, instance: &FrameInstance, mesh_in_object: 
     let mut voxels = voxelize(&mesh_in_view, grid).map_err(|err| invalid(format!("instance {}: voxelize: {err}", instance.instance_id)))?;
     mark_surface_voxels(&mesh_in_view, &mut voxels).map_err(|err| invalid(format!("instance {}: surface voxels: {err}", instance.instance_id)))?;
 
+    let occupancy = voxels.occupancy().to_vec();
+    let refine = refine_sample(&mesh_in_view, occupancy, config.voxel_size, &crop.window, &frame.intrinsics, radius_m / depth_m)
+        .map_err(|problem| invalid(format!("instance {}: refinement sample: {problem}", instance.instance_id)))?;
+
     let p = config.crop.size_px;
     let coord_px: Vec<[u8; 3]> = coord.as_raw().chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
     let nocs_px = crop.window.sample_nearest(&coord_px, width, height, [0, 0, 0]);
@@ -123,7 +161,33 @@ pub fn instance_sample(frame: &Frame, instance: &FrameInstance, mesh_in_object: 
         radius_m: radius_m as f32,
         tau: tau as f32,
         focal_px: focal as f32,
+        bbox,
+        window: crop.window,
+        refine,
     }))
+}
+
+fn refine_sample(
+    mesh_in_view: &TriMesh,
+    occupancy: Vec<bool>,
+    voxel_size: usize,
+    window: &super::crop::CropWindow,
+    intrinsics: &crate::geometry::Intrinsics,
+    r_norm: f64,
+) -> Result<RefineSample, String> {
+    let coarse = mesh_from_occupancy(occupancy, voxel_size, true)?.mesh_in_view;
+    let projection = CropProjection::new(window, intrinsics, r_norm).ok_or_else(|| format!("no crop projection for r_norm {r_norm}"))?;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x7a26e7);
+    let targets = mesh_in_view.sample_surface(REFINE_TARGET_SAMPLES, &mut rng).map_err(|err| err.to_string())?;
+    let flat = |points: &mut dyn Iterator<Item = [f64; 3]>| points.flat_map(|p| p.map(|v| v as f32)).collect::<Vec<f32>>();
+    Ok(RefineSample {
+        coarse_vertices: flat(&mut coarse.positions().iter().map(|p| [p.x, p.y, p.z])),
+        coarse_faces: coarse.triangles().iter().flat_map(|t| t.map(|i| i as i32)).collect(),
+        coarse_edges: mesh_edges(&coarse).iter().flat_map(|e| e.map(|i| i as i32)).collect(),
+        projection: projection.to_array(),
+        target_points: flat(&mut targets.points.iter().map(|p| [p.x, p.y, p.z])),
+        target_normals: flat(&mut targets.normals.iter().map(|n| [n.x, n.y, n.z])),
+    })
 }
 
 /// Marks every voxel that a surface sample of `mesh` falls into.

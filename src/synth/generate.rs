@@ -212,12 +212,45 @@ pub fn generate(config: &SynthConfig, out: &Path, on_frame: &(dyn Fn() + Sync)) 
             result
         })
         .collect::<Result<Vec<_>, _>>()?;
+    write_provenance(config, out)?;
     Ok(SynthResult {
         frames: counts.len(),
         instances: counts.iter().map(|c| c.0).sum(),
         models: counts.iter().map(|c| c.1).sum(),
     })
 }
+
+/// Records in `OUT/synth.json` what made each split (`{"splits": {"<split>": {"seed", "scenes",
+/// "frames_per_scene", "msos_version"}}}`), so training shards and models can name their
+/// data's seed (`msos crops` copies it into `meta.json`). Other splits' entries are kept; an
+/// unreadable existing file is an error rather than silently replaced.
+fn write_provenance(config: &SynthConfig, out: &Path) -> Result<(), SynthError> {
+    let path = out.join(PROVENANCE_FILE);
+    let invalid = |message: String| SynthError::Io(crate::io::IoError::Invalid { path: path.clone(), message });
+    let mut record = match std::fs::read_to_string(&path) {
+        Ok(text) => serde_json::from_str::<serde_json::Value>(&text).map_err(|err| invalid(format!("not JSON ({err}); remove it")))?,
+        Err(err) if err.kind() == std::io::ErrorKind::NotFound => serde_json::json!({ "splits": {} }),
+        Err(source) => return Err(SynthError::Io(crate::io::IoError::Read { path: path.clone(), source })),
+    };
+    let splits = record
+        .get_mut("splits")
+        .and_then(serde_json::Value::as_object_mut)
+        .ok_or_else(|| invalid("has no \"splits\" object; remove it".to_owned()))?;
+    splits.insert(
+        config.split.clone(),
+        serde_json::json!({
+            "seed": config.seed,
+            "scenes": config.scenes,
+            "frames_per_scene": config.frames_per_scene,
+            "msos_version": env!("CARGO_PKG_VERSION"),
+        }),
+    );
+    let text = serde_json::to_string_pretty(&record).map_err(|err| invalid(err.to_string()))?;
+    write_atomic(&path, text.as_bytes()).map_err(|source| SynthError::Io(crate::io::IoError::Write { path: path.clone(), source }))
+}
+
+/// The provenance file [`generate`] writes in the data set root.
+pub const PROVENANCE_FILE: &str = "synth.json";
 
 #[cfg(test)]
 mod tests {

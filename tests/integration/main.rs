@@ -2,10 +2,16 @@
 //! the library's public API or the built `msos` binary. Fixtures live in `tests/data/<area>/`,
 //! each folder with a README saying where its files came from.
 
+mod batch;
+mod coco;
 mod common;
+mod convert_nocs;
 mod gltf_validator;
+mod models;
+mod modes;
 mod eval;
 mod predict;
 mod predict_cli;
+mod predict_inputs;
 mod runtime;
 mod synth;

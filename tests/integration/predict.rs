@@ -15,7 +15,7 @@ use msos::pipeline::predict::outputs::{output_files, OutputNames, RunInfo};
 use msos::pipeline::predict::pose::{correspondences, solve_pose, PoseConfig};
 use msos::pipeline::predict::rgbod::DepthPoint;
 use msos::pipeline::predict::{
-    predict_image, predict_object, Networks, ObjectInputs, ObjectStatus, PredictConfig, RgbOdOutcome, Stage,
+    predict_image, predict_object, Networks, ObjectInputs, ObjectStatus, PredictConfig, PredictModes, RgbOdOutcome, Stage,
 };
 use msos::pipeline::targets::{camera_from_view_point, focal_px, view_from_object, z_noce};
 use msos::pipeline::PipelineError;
@@ -244,7 +244,7 @@ fn run_exact_object(index: usize, depth_point: Option<DepthPoint>, detection: Op
     let window = CropWindow::for_box(&detection.bbox, &config.crop).unwrap();
     let msos = exact_msos(&truths[index], &k, &window, 64);
     let map = nocs_map(&truths[index], &k, &window);
-    let inputs = ObjectInputs { index, detection, window, msos: &msos, voxel_size: 64, nocs_map: &map, depth_point };
+    let inputs = ObjectInputs { index, detection, window, msos: &msos, voxel_size: 64, nocs_map: &map, depth_point, modes: PredictModes::default(), refine: None };
     predict_object(&inputs, &k, &config, &mut RasterBuffer::new(k.size().unwrap()))
 }
 
@@ -292,7 +292,8 @@ fn whole_image_with_exact_networks_gives_the_poses_and_readable_outputs() {
     let (truths, mut detections, _) = two_object_scene();
     let k = Intrinsics::camera25();
     let size = k.size().unwrap();
-    let config = PredictConfig::new(128, 3);
+    // Exact networks have no refinement model: the cubified exact voxels are the mesh.
+    let config = PredictConfig { refine_mesh: false, ..PredictConfig::new(128, 3) };
     let windows: Vec<CropWindow> = detections.iter().map(|d| CropWindow::for_box(&d.bbox, &config.crop).unwrap()).collect();
     let networks = ExactNetworks {
         crop_size: 128,
@@ -305,7 +306,7 @@ fn whole_image_with_exact_networks_gives_the_poses_and_readable_outputs() {
     let outside = Detection { bbox: PixelBox { x_min: 700.0, y_min: 10.0, x_max: 720.0, y_max: 20.0 }, ..detections[0].clone() };
     detections.extend([empty, outside]);
     let photo = image::RgbImage::from_pixel(size.width, size.height, image::Rgb([90, 90, 90]));
-    let prediction = predict_image(&networks, &photo, &k, &detections, &[], &config).unwrap();
+    let prediction = predict_image(&networks, &photo, &k, &detections, &[], &PredictModes::default(), &config).unwrap();
     assert_eq!(prediction.objects.len(), 4);
     for (truth, object) in truths.iter().zip(&prediction.objects) {
         assert_eq!(object.status, ObjectStatus::Ok, "object {}", object.index);
@@ -324,7 +325,7 @@ fn whole_image_with_exact_networks_gives_the_poses_and_readable_outputs() {
     // The output files: JSON that parses back, .glb that the gltf crate loads, image sizes.
     let dir = tempfile::tempdir().unwrap();
     let names = OutputNames { stem: "scene".into() };
-    let info = RunInfo { image: "scene.png".into(), detections: "test".into(), sparse_depth: None, seed: 3, timings_ms: Default::default() };
+    let info = RunInfo { image: "scene.png".into(), detections: "test".into(), sparse_depth: None, observed_depth: None, gt_nocs: None, seed: 3, timings_ms: Default::default() };
     let masks: Vec<&[bool]> = detections.iter().map(|d| d.mask.as_slice()).collect();
     let files = output_files(&prediction, &photo, &masks, &names, dir.path(), &info, &config.raster).unwrap();
     msos::io::atomic::write_all_atomic(&files).unwrap();

@@ -116,6 +116,13 @@ fn synth_set_reads_back_exactly() {
     let config = small_config(2, 2, 99);
     let result = generate(&config, dir.path(), &|| {}).unwrap();
     assert_eq!(result.frames, 4);
+    // The provenance record names the split's seed; a second split is added beside it.
+    let mut other = small_config(1, 1, 7);
+    other.split = "train".to_owned();
+    generate(&other, dir.path(), &|| {}).unwrap();
+    let record: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.path().join("synth.json")).unwrap()).unwrap();
+    assert_eq!((record["splits"]["val"]["seed"].as_u64(), record["splits"]["val"]["scenes"].as_u64()), (Some(99), Some(2)));
+    assert_eq!(record["splits"]["train"]["seed"].as_u64(), Some(7));
     let spec = DatasetSpec::synth(dir.path(), "val").unwrap();
     assert_eq!(spec.intrinsics, config.intrinsics);
     let ids = list_frames(&spec).unwrap();
@@ -183,7 +190,8 @@ fn synth_same_seed_same_bytes_whatever_the_thread_count() {
     let one_thread = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
     one_thread.install(|| generate(&config, b.path(), &|| {})).unwrap();
     let (fa, fb) = (all_files(a.path()), all_files(b.path()));
-    assert_eq!(fa.len(), 4 * 5 + 4 + 1 + fa.keys().filter(|k| k.ends_with(".obj")).count());
+    // Per frame 4 PNGs + meta, 4 GT files, intrinsics.json and synth.json, the models.
+    assert_eq!(fa.len(), 4 * 5 + 4 + 2 + fa.keys().filter(|k| k.ends_with(".obj")).count());
     assert!(fa == fb, "same seed, different bytes");
     generate(&small_config(2, 2, 8), c.path(), &|| {}).unwrap();
     let fc = all_files(c.path());

@@ -155,6 +155,36 @@ fn ransac_recovers_similarity_with_30_percent_outliers() {
 }
 
 #[test]
+fn scoring_stops_early_only_for_models_that_cannot_win() {
+    // RANSAC keeps a model only when it has more inliers than the best (or as many at a lower
+    // cost): a score cut short must be one that could not reach `to_beat`, and a finished score
+    // must be bit-identical to the full one, so that the result does not change.
+    let mut rng = ChaCha8Rng::seed_from_u64(12);
+    let truth = random_similarity(&mut rng);
+    let source = random_points(300, &mut rng);
+    let target: Vec<_> = source
+        .iter()
+        .map(|p| truth.transform_point(p) + random_unit_vector(&mut rng) * rng.random_range(0.0..0.3) * truth.scaling())
+        .collect();
+    let threshold = 0.05 * bounding_box_diagonal(&source);
+    let mut cut_short = 0;
+    for case in 0..40 {
+        let model = if case % 4 == 0 { truth } else { random_similarity(&mut rng) };
+        let full = score(&model, &source, &target, threshold, 0).unwrap();
+        for to_beat in [0, 1, full.inliers / 2, full.inliers, full.inliers + 1, full.inliers + 50, source.len()] {
+            match score(&model, &source, &target, threshold, to_beat) {
+                Some(s) => assert!(s.inliers == full.inliers && s.cost.to_bits() == full.cost.to_bits(), "case {case}, to_beat {to_beat}"),
+                None => {
+                    assert!(full.inliers < to_beat, "case {case}: cut short at to_beat {to_beat} with {} inliers", full.inliers);
+                    cut_short += 1;
+                }
+            }
+        }
+    }
+    assert!(cut_short > 0, "the early stop was never taken");
+}
+
+#[test]
 fn ransac_is_reproducible_with_a_seed() {
     let mut rng = ChaCha8Rng::seed_from_u64(4);
     let truth = random_similarity(&mut rng);

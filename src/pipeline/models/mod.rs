@@ -108,6 +108,12 @@ impl OnnxModel {
     /// Runs the model on float32 inputs given in contract order; returns the outputs in contract
     /// order. Input ranks and fixed dimensions are checked first, output shapes after.
     pub fn run_f32(&self, inputs: Vec<ArrayD<f32>>) -> Result<Vec<ArrayD<f32>>, PipelineError> {
+        self.run(inputs.into_iter().map(ModelInput::F32).collect())
+    }
+
+    /// [`OnnxModel::run_f32`] for inputs of several element types (each must be the contract's).
+    /// Outputs are float32.
+    pub fn run(&self, inputs: Vec<ModelInput>) -> Result<Vec<ArrayD<f32>>, PipelineError> {
         let model = self.contract.id;
         if inputs.len() != self.contract.inputs.len() {
             return Err(PipelineError::InvalidInput {
@@ -116,16 +122,25 @@ impl OnnxModel {
             });
         }
         let mut values = Vec::with_capacity(inputs.len());
-        for (spec, array) in self.contract.inputs.iter().zip(inputs) {
-            if !shape_fits(array.shape(), spec.shape, &self.metadata) {
+        for (spec, input) in self.contract.inputs.iter().zip(inputs) {
+            if !shape_fits(input.shape(), spec.shape, &self.metadata) {
                 return Err(PipelineError::InvalidInput {
                     model: model.to_owned(),
-                    problem: format!("input `{}` has shape {:?}, expected {}", spec.name, array.shape(), describe_shape(spec.shape)),
+                    problem: format!("input `{}` has shape {:?}, expected {}", spec.name, input.shape(), describe_shape(spec.shape)),
                 });
             }
-            let tensor = ort::value::Tensor::from_array(array)
-                .map_err(|err| PipelineError::ort(format!("building input `{}`", spec.name), err))?;
-            values.push((std::borrow::Cow::Borrowed(spec.name), ort::session::SessionInputValue::from(tensor)));
+            if input.element_type() != spec.element_type {
+                return Err(PipelineError::InvalidInput {
+                    model: model.to_owned(),
+                    problem: format!("input `{}` is {:?}, the contract says {:?}", spec.name, input.element_type(), spec.element_type),
+                });
+            }
+            let building = |err| PipelineError::ort(format!("building input `{}`", spec.name), err);
+            let value = match input {
+                ModelInput::F32(array) => ort::session::SessionInputValue::from(ort::value::Tensor::from_array(array).map_err(building)?),
+                ModelInput::I64(array) => ort::session::SessionInputValue::from(ort::value::Tensor::from_array(array).map_err(building)?),
+            };
+            values.push((std::borrow::Cow::Borrowed(spec.name), value));
         }
         let mut session = self.session.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
         let outputs = session
@@ -150,6 +165,28 @@ impl OnnxModel {
             results.push(array);
         }
         Ok(results)
+    }
+}
+
+/// One input tensor of [`OnnxModel::run`].
+#[derive(Debug, Clone)]
+pub enum ModelInput {
+    F32(ArrayD<f32>),
+    I64(ArrayD<i64>),
+}
+
+impl ModelInput {
+    fn shape(&self) -> &[usize] {
+        match self {
+            Self::F32(a) => a.shape(),
+            Self::I64(a) => a.shape(),
+        }
+    }
+    fn element_type(&self) -> TensorElementType {
+        match self {
+            Self::F32(_) => TensorElementType::Float32,
+            Self::I64(_) => TensorElementType::Int64,
+        }
     }
 }
 
@@ -287,11 +324,12 @@ fn describe_shape(spec: &[Dim]) -> String {
 pub mod detector;
 pub mod msos;
 pub mod nocs;
+pub mod refine;
 
 /// Contracts of the models this version of msos can use, by [`ModelContract::id`], so
 /// `msos doctor` can check any file against the contract it claims.
 pub fn known_contracts() -> &'static [&'static ModelContract] {
-    &[&msos::CONTRACT, &nocs::CONTRACT, &detector::CONTRACT]
+    &[&msos::CONTRACT, &nocs::CONTRACT, &refine::CONTRACT, &detector::CONTRACT]
 }
 
 /// The integer value of a metadata key of a loaded model.

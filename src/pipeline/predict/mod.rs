@@ -8,7 +8,9 @@
 //! 2. **crop** ([`crate::pipeline::crop::crop_detection`]);
 //! 3. **networks**, batched over the image's crops ([`Networks`]): MSOS (voxel logits, `z_noce`,
 //!    `r_norm`) and NOCS (`[3, P, P]` colours for the detection's class);
-//! 4. **shape** ([`shape`]): voxels with logit > 0 → cubify → `M_norm`;
+//! 4. **shape** ([`shape`]): voxels with logit > 0 → cubify; then, with
+//!    [`PredictConfig::refine_mesh`], the graph-conv **refinement** ([`Stage::Refine`],
+//!    [`crate::pipeline::refine`]) of the cubified mesh → `M_norm`;
 //! 5. **lift** ([`lift`]): `Z = z_noce·f/τ`, `R = r_norm·Z`, the mesh placed at depth `Z` on the
 //!    box-centre ray and fitted to the detected box;
 //! 6. **render**: the metric mesh alone into a full-image z-buffer (back faces culled) → `D_r`;
@@ -19,17 +21,23 @@
 //!    cannot be applied (no `D_r` at the pixel, or a later stage fails) the RGB result is kept
 //!    and [`RgbOdOutcome::NotApplied`] says why.
 //!
+//! **Modes** ([`modes`], [`PredictModes`]): stage 7 can take an observed depth map instead of
+//! `D_r` and a given per-image NOCS map instead of the network's (then the NOCS network is not
+//! run); the result records which ran ([`ImagePrediction::depth_mode`], `nocs_mode`).
+//!
 //! An object that fails a stage is reported as failed with the stage and the reason
 //! ([`ObjectStatus::Failed`]) — never with an identity or made-up pose. RANSAC draws from a
 //! `ChaCha8Rng` seeded with [`PredictConfig::seed`], stream = the detection index, so a run is
 //! reproducible and objects do not depend on each other.
 
 pub mod lift;
+pub mod modes;
 pub mod outputs;
 pub mod pose;
 pub mod rgbod;
 pub mod shape;
 
+use std::cell::Cell;
 use std::path::Path;
 use std::time::Instant;
 
@@ -37,25 +45,31 @@ use image::RgbImage;
 use nalgebra::Similarity3;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+
+pub use self::modes::{DepthMap, DepthMode, DepthSource, NocsMap, NocsMode, NocsSource, PredictModes};
 
 use self::lift::{lift_mesh, LiftConfig, LiftResult};
-use self::pose::{correspondences, solve_pose, PoseConfig, PoseResult};
+use self::pose::{correspondences_from, solve_pose, NocsSamples, PoseConfig, PoseResult};
 use self::rgbod::{correct_depth, DepthCorrection, DepthPoint};
 use self::shape::{mesh_from_voxel_logits, ShapeConfig, ShapeResult};
 use super::crop::{crop_detection, Crop, CropConfig, CropWindow, PixelBox};
 use super::detector::Detection;
 use super::models::msos::{MsosModel, MsosOutput};
 use super::models::nocs::NocsModel;
+use super::models::refine::RefineModel;
+use super::refine::CropProjection;
 use super::runtime::Runtime;
 use super::targets::{depth_from_z_noce, focal_px, radius_from_r_norm};
 use super::PipelineError;
 use crate::dataset::Category;
 use crate::geometry::raster::{RasterBuffer, RasterConfig};
-use crate::geometry::{ImageSize, Intrinsics};
+use crate::geometry::{ImageSize, Intrinsics, TriMesh};
 
 /// The two per-crop networks, as the pipeline needs them. [`ShippedNetworks`] runs the ONNX
-/// models; tests substitute exact answers.
-pub trait Networks {
+/// models; tests substitute exact answers. `Sync`: the per-object stages run in parallel and
+/// call [`Networks::refine`] from several threads.
+pub trait Networks: Sync {
     /// Side `P` of the crops both networks take.
     fn crop_size(&self) -> usize;
     /// Side `V` of the MSOS voxel grid.
@@ -64,27 +78,47 @@ pub trait Networks {
     fn msos(&self, crops: &[&[f32]]) -> Result<Vec<MsosOutput>, PipelineError>;
     /// NOCS colours `[3, P, P]` of each crop for its category.
     fn nocs(&self, crops: &[&[f32]], categories: &[Category]) -> Result<Vec<Vec<f32>>, PipelineError>;
+    /// Whether [`Networks::refine`] can run (the pipeline refuses to run with
+    /// [`PredictConfig::refine_mesh`] when it cannot, rather than skip the stage silently).
+    fn has_refinement(&self) -> bool {
+        false
+    }
+    /// The graph-conv refinement of a cubified mesh `M_norm` for its crop `[4, P, P]`
+    /// ([`crate::pipeline::models::refine`]).
+    fn refine(&self, crop: &[f32], mesh_in_view: &TriMesh, projection: &CropProjection) -> Result<TriMesh, PipelineError> {
+        let _ = (crop, mesh_in_view, projection);
+        Err(PipelineError::Predict("these networks have no refinement model".to_owned()))
+    }
 }
 
-/// `msos.onnx` and `nocs.onnx` of a models folder.
+/// `msos.onnx`, `nocs.onnx` and (unless left out) `refine.onnx` of a models folder.
 #[derive(Debug)]
 pub struct ShippedNetworks {
     pub msos: MsosModel,
     pub nocs: NocsModel,
+    pub refine: Option<RefineModel>,
 }
 
 impl ShippedNetworks {
-    /// Loads `DIR/msos.onnx` and `DIR/nocs.onnx` and checks they take the same crop size.
-    pub fn load(runtime: &Runtime, dir: &Path) -> Result<Self, PipelineError> {
+    /// Loads `DIR/msos.onnx`, `DIR/nocs.onnx` and, with `with_refinement`, `DIR/refine.onnx`,
+    /// and checks they take the same crop size (and refine the MSOS model's voxel grid).
+    pub fn load(runtime: &Runtime, dir: &Path, with_refinement: bool) -> Result<Self, PipelineError> {
         let msos = MsosModel::load(runtime, &dir.join("msos.onnx"))?;
         let nocs = NocsModel::load(runtime, &dir.join("nocs.onnx"))?;
+        let mismatch = |file: &str, problem: String| PipelineError::Contract { path: dir.join(file), problem };
         if msos.crop_size() != nocs.crop_size() {
-            return Err(PipelineError::Contract {
-                path: dir.join("nocs.onnx"),
-                problem: format!("takes {} px crops but msos.onnx takes {} px", nocs.crop_size(), msos.crop_size()),
-            });
+            return Err(mismatch("nocs.onnx", format!("takes {} px crops but msos.onnx takes {} px", nocs.crop_size(), msos.crop_size())));
         }
-        Ok(Self { msos, nocs })
+        let refine = if with_refinement { Some(RefineModel::load(runtime, &dir.join("refine.onnx"))?) } else { None };
+        if let Some(refine) = &refine {
+            if refine.crop_size() != msos.crop_size() {
+                return Err(mismatch("refine.onnx", format!("takes {} px crops but msos.onnx takes {} px", refine.crop_size(), msos.crop_size())));
+            }
+            if refine.voxel_size() != msos.voxel_size() {
+                return Err(mismatch("refine.onnx", format!("refines {}³ cubified meshes but msos.onnx predicts {}³ voxels", refine.voxel_size(), msos.voxel_size())));
+            }
+        }
+        Ok(Self { msos, nocs, refine })
     }
 }
 
@@ -101,6 +135,15 @@ impl Networks for ShippedNetworks {
     fn nocs(&self, crops: &[&[f32]], categories: &[Category]) -> Result<Vec<Vec<f32>>, PipelineError> {
         self.nocs.predict(crops, categories)
     }
+    fn has_refinement(&self) -> bool {
+        self.refine.is_some()
+    }
+    fn refine(&self, crop: &[f32], mesh_in_view: &TriMesh, projection: &CropProjection) -> Result<TriMesh, PipelineError> {
+        match &self.refine {
+            Some(refine) => refine.refine(crop, mesh_in_view, projection),
+            None => Err(PipelineError::Predict("refine.onnx was not loaded".to_owned())),
+        }
+    }
 }
 
 /// Settings of the whole pipeline.
@@ -109,6 +152,9 @@ pub struct PredictConfig {
     /// Must match the networks' crop size ([`PredictConfig::new`] takes it from them).
     pub crop: CropConfig,
     pub shape: ShapeConfig,
+    /// Run the graph-conv refinement of the cubified mesh (needs networks with
+    /// [`Networks::has_refinement`]); off = the cubified voxels are `M_norm` (an ablation).
+    pub refine_mesh: bool,
     pub lift: LiftConfig,
     /// Rendering of `D_r` (back faces culled: the cubified meshes are closed and outward).
     pub raster: RasterConfig,
@@ -125,6 +171,7 @@ impl PredictConfig {
         Self {
             crop: CropConfig::new(crop_size),
             shape: ShapeConfig::default(),
+            refine_mesh: true,
             lift: LiftConfig::default(),
             raster: RasterConfig { cull_back_faces: true, ..RasterConfig::default() },
             pose: PoseConfig::default(),
@@ -140,6 +187,7 @@ pub enum Stage {
     Input,
     Crop,
     Shape,
+    Refine,
     Lift,
     Render,
     Pose,
@@ -152,6 +200,7 @@ impl Stage {
             Self::Input => "input",
             Self::Crop => "crop",
             Self::Shape => "shape",
+            Self::Refine => "refine",
             Self::Lift => "lift",
             Self::Render => "render",
             Self::Pose => "pose",
@@ -188,12 +237,18 @@ pub enum RgbOdOutcome {
     Applied { point: DepthPoint, correction: DepthCorrection },
     /// The RGB result was kept; `reason` says why.
     NotApplied { point: DepthPoint, rendered_depth_m: Option<f64>, reason: String },
+    /// RGB-OD was asked for, but the object got no depth point (say, no pixel of its mask has a
+    /// reading in the depth map): the RGB result stands. Set after the run by
+    /// [`rgbod::mark_missing_depth_points`].
+    NoPoint { reason: String },
 }
 
 /// Milliseconds spent per stage on one object (network time is per image, in [`ImageTimings`]).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ObjectTimings {
     pub shape_ms: f64,
+    /// The refinement network on this object's mesh.
+    pub refine_ms: f64,
     pub lift_ms: f64,
     pub render_ms: f64,
     pub pose_ms: f64,
@@ -203,7 +258,8 @@ pub struct ObjectTimings {
 /// Everything the pipeline found out about one detection.
 ///
 /// Invariant: `status` is [`ObjectStatus::Ok`] exactly when `pose` is `Some`; `lift` then holds
-/// the metric mesh the pose was solved against (the RGB-OD one when RGB-OD was applied).
+/// the metric mesh (the RGB-OD one when RGB-OD was applied), which is what the pose was solved
+/// against unless the depth source was an observed map ([`DepthSource::Observed`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ObjectPrediction {
     pub index: usize,
@@ -269,11 +325,15 @@ pub struct ImagePrediction {
     pub intrinsics: Intrinsics,
     /// One per detection, in detection order.
     pub objects: Vec<ObjectPrediction>,
+    /// The depth the poses were solved against.
+    pub depth_mode: DepthMode,
+    /// Where the NOCS coordinates came from.
+    pub nocs_mode: NocsMode,
     pub timings: ImageTimings,
 }
 
 /// The inputs of the per-object stages 4–8 (after the networks ran).
-#[derive(Debug, Clone, Copy)]
+#[derive(Clone, Copy)]
 pub struct ObjectInputs<'a> {
     pub index: usize,
     pub detection: &'a Detection,
@@ -281,27 +341,38 @@ pub struct ObjectInputs<'a> {
     pub msos: &'a MsosOutput,
     /// `V`, the side of `msos.voxel_logits`.
     pub voxel_size: usize,
-    /// `[3, P, P]` NOCS colours of the crop.
+    /// `[3, P, P]` NOCS colours of the crop (unused, and may be empty, with
+    /// [`NocsSource::Gt`]).
     pub nocs_map: &'a [f32],
     pub depth_point: Option<DepthPoint>,
+    /// The pose stage's sources (maps of the image's size).
+    pub modes: PredictModes<'a>,
+    /// The refinement stage for this object's crop, or `None` to use the cubified mesh as is.
+    pub refine: Option<&'a RefineFn<'a>>,
 }
+
+/// The refinement stage as [`predict_object`] calls it: the cubified `M_norm` and its crop
+/// projection → the refined mesh (the crop is bound by the caller).
+pub type RefineFn<'a> = dyn Fn(&TriMesh, &CropProjection) -> Result<TriMesh, PipelineError> + 'a;
 
 fn ms_since(start: Instant) -> f64 {
     start.elapsed().as_secs_f64() * 1e3
 }
 
 /// Runs the pipeline on one RGB image. `depth_points` is empty (RGB only) or aligned with
-/// `detections` (see [`rgbod::assign_depth_points`]).
+/// `detections` (see [`rgbod::assign_depth_points`]); `modes` says where the pose stage takes
+/// its depth and NOCS coordinates from (`&PredictModes::default()`: the paper's RGB pipeline).
 ///
-/// Errors are about the run, not an object: intrinsics for another image size, a mask of the
-/// wrong size, misaligned depth points, a crop size other than the networks', a network error.
-/// Per-object problems are failure records in the result.
+/// Errors are about the run, not an object: intrinsics for another image size, a mask or mode
+/// map of the wrong size, misaligned depth points, a crop size other than the networks', a
+/// network error. Per-object problems are failure records in the result.
 pub fn predict_image(
     networks: &dyn Networks,
     rgb: &RgbImage,
     intrinsics: &Intrinsics,
     detections: &[Detection],
     depth_points: &[Option<DepthPoint>],
+    modes: &PredictModes<'_>,
     config: &PredictConfig,
 ) -> Result<ImagePrediction, PipelineError> {
     let size = ImageSize::new(rgb.width(), rgb.height());
@@ -318,8 +389,12 @@ pub fn predict_image(
     if !depth_points.is_empty() && depth_points.len() != detections.len() {
         return Err(invalid(format!("{} depth points for {} detections", depth_points.len(), detections.len())));
     }
+    modes.check_size(size)?;
     if config.crop.size_px != networks.crop_size() {
         return Err(invalid(format!("crop size {} but the networks take {}", config.crop.size_px, networks.crop_size())));
+    }
+    if config.refine_mesh && !networks.has_refinement() {
+        return Err(invalid("the mesh refinement is on but the networks have no refinement model (load refine.onnx, or turn it off)".to_owned()));
     }
 
     let start = Instant::now();
@@ -344,9 +419,16 @@ pub fn predict_image(
         let start = Instant::now();
         let msos = networks.msos(&inputs)?;
         timings.msos_network_ms = ms_since(start);
-        let start = Instant::now();
-        let nocs = networks.nocs(&inputs, &categories)?;
-        timings.nocs_network_ms = ms_since(start);
+        // With a given NOCS map the network's answer would be thrown away: it is not run.
+        let nocs = match modes.nocs {
+            NocsSource::Model => {
+                let start = Instant::now();
+                let nocs = networks.nocs(&inputs, &categories)?;
+                timings.nocs_network_ms = ms_since(start);
+                nocs
+            }
+            NocsSource::Gt(_) => vec![Vec::new(); crops.len()],
+        };
         let (v, p) = (networks.voxel_size(), networks.crop_size());
         if msos.len() != crops.len() || nocs.len() != crops.len() {
             return Err(invalid(format!("the networks returned {} MSOS and {} NOCS outputs for {} crops", msos.len(), nocs.len(), crops.len())));
@@ -354,27 +436,59 @@ pub fn predict_image(
         if let Some(bad) = msos.iter().find(|o| o.voxel_logits.len() != v.pow(3)) {
             return Err(invalid(format!("the MSOS network returned {} voxel logits, a {v}³ grid has {}", bad.voxel_logits.len(), v.pow(3))));
         }
-        if let Some(bad) = nocs.iter().find(|n| n.len() != 3 * p * p) {
-            return Err(invalid(format!("the NOCS network returned {} values, a [3, {p}, {p}] map has {}", bad.len(), 3 * p * p)));
+        if modes.nocs == NocsSource::Model {
+            if let Some(bad) = nocs.iter().find(|n| n.len() != 3 * p * p) {
+                return Err(invalid(format!("the NOCS network returned {} values, a [3, {p}, {p}] map has {}", bad.len(), 3 * p * p)));
+            }
         }
 
         let start = Instant::now();
-        let mut buffer = RasterBuffer::new(size);
-        for (((index, crop), out), nocs_map) in crops.iter().zip(&msos).zip(&nocs) {
-            let inputs = ObjectInputs {
-                index: *index,
-                detection: &detections[*index],
-                window: crop.window,
-                msos: out,
-                voxel_size: v,
-                nocs_map,
-                depth_point: depth_points.get(*index).copied().flatten(),
-            };
-            objects[*index] = predict_object(&inputs, &intrinsics, config, &mut buffer);
+        // Objects are independent (each has its own RNG stream and z-buffer), so they run in
+        // parallel; the result is the same for any number of threads.
+        let predicted: Vec<ObjectPrediction> = crops
+            .par_iter()
+            .zip(&msos)
+            .zip(&nocs)
+            .map(|(((index, crop), out), nocs_map)| {
+                let refine_crop = |mesh: &TriMesh, projection: &CropProjection| networks.refine(&crop.input, mesh, projection);
+                let inputs = ObjectInputs {
+                    index: *index,
+                    detection: &detections[*index],
+                    window: crop.window,
+                    msos: out,
+                    voxel_size: v,
+                    nocs_map,
+                    depth_point: depth_points.get(*index).copied().flatten(),
+                    modes: *modes,
+                    refine: config.refine_mesh.then_some(&refine_crop as &RefineFn<'_>),
+                };
+                with_scratch_buffer(size, |buffer| predict_object(&inputs, &intrinsics, config, buffer))
+            })
+            .collect();
+        for object in predicted {
+            let index = object.index;
+            objects[index] = object;
         }
         timings.objects_ms = ms_since(start);
     }
-    Ok(ImagePrediction { size, intrinsics, objects, timings })
+    Ok(ImagePrediction { size, intrinsics, objects, depth_mode: modes.depth.mode(), nocs_mode: modes.nocs.mode(), timings })
+}
+
+thread_local! {
+    /// A z-buffer per thread, kept between objects and images: a fresh 640×480 buffer is 7.4 MB
+    /// of first-touch page faults, more than drawing an object costs, while `clear` resets only
+    /// the rectangle the last draws touched.
+    static SCRATCH_BUFFER: Cell<Option<RasterBuffer>> = const { Cell::new(None) };
+}
+
+/// Runs `f` with this thread's scratch z-buffer of `size` (made on first use). The buffer is
+/// taken out while `f` runs: a rayon thread that steals another object while it waits inside
+/// `f` (the rasterizer is parallel too) finds none and makes its own, never a shared one.
+fn with_scratch_buffer<T>(size: ImageSize, f: impl FnOnce(&mut RasterBuffer) -> T) -> T {
+    let mut buffer = SCRATCH_BUFFER.take().filter(|b| b.size() == size).unwrap_or_else(|| RasterBuffer::new(size));
+    let result = f(&mut buffer);
+    SCRATCH_BUFFER.set(Some(buffer));
+    result
 }
 
 /// Stages 1–2: the input checks and the crop.
@@ -395,7 +509,8 @@ fn prepare(detection: &Detection, mask_area: usize, rgb: &RgbImage, size: ImageS
 }
 
 /// Stages 4–8 of one object (see the module docs). `intrinsics` must carry the image size;
-/// `buffer` is a scratch z-buffer of that size (reused between objects).
+/// `buffer` is a scratch z-buffer of that size (reused between objects); the maps of
+/// `inputs.modes` must be of that size too (else the pose finds no correspondences).
 pub fn predict_object(inputs: &ObjectInputs<'_>, intrinsics: &Intrinsics, config: &PredictConfig, buffer: &mut RasterBuffer) -> ObjectPrediction {
     let detection = inputs.detection;
     let mut object = ObjectPrediction::new(inputs.index, detection);
@@ -416,10 +531,27 @@ pub fn predict_object(inputs: &ObjectInputs<'_>, intrinsics: &Intrinsics, config
     let start = Instant::now();
     let shape = mesh_from_voxel_logits(&inputs.msos.voxel_logits, inputs.voxel_size, &config.shape);
     object.timings.shape_ms = ms_since(start);
-    let shape = match shape {
+    let mut shape = match shape {
         Ok(shape) => shape,
         Err(reason) => return object.failed(Stage::Shape, reason),
     };
+    if let Some(refine) = inputs.refine {
+        let start = Instant::now();
+        let refined = CropProjection::new(&inputs.window, intrinsics, network.r_norm)
+            .ok_or_else(|| format!("no crop projection for r_norm = {}", network.r_norm))
+            .and_then(|projection| refine(&shape.mesh_in_view, &projection).map_err(|err| err.to_string()));
+        object.timings.refine_ms = ms_since(start);
+        match refined {
+            Ok(mesh) => {
+                shape.mesh_in_view = mesh;
+                shape.refined = true;
+            }
+            Err(reason) => {
+                object.shape = Some(shape);
+                return object.failed(Stage::Refine, reason);
+            }
+        }
+    }
 
     let solve = |depth_m: f64, radius_m: f64, buffer: &mut RasterBuffer, timings: &mut ObjectTimings| -> Result<(LiftResult, Result<PoseResult, String>), (Stage, String)> {
         let start = Instant::now();
@@ -432,7 +564,15 @@ pub fn predict_object(inputs: &ObjectInputs<'_>, intrinsics: &Intrinsics, config
         timings.render_ms += ms_since(start);
         drawn.map_err(|err| (Stage::Render, err.to_string()))?;
         let start = Instant::now();
-        let pairs = correspondences(&detection.mask, buffer.depth_m(), size, intrinsics, &inputs.window, inputs.nocs_map);
+        let depth_m = match inputs.modes.depth {
+            DepthSource::Rendered => buffer.depth_m(),
+            DepthSource::Observed(map) => map.depth_m(),
+        };
+        let nocs = match inputs.modes.nocs {
+            NocsSource::Model => NocsSamples::Crop { window: &inputs.window, map: inputs.nocs_map },
+            NocsSource::Gt(map) => NocsSamples::Image(map),
+        };
+        let pairs = correspondences_from(&detection.mask, depth_m, size, intrinsics, nocs);
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
         rng.set_stream(inputs.index as u64);
         let pose = solve_pose(&pairs, &config.pose, &mut rng);

@@ -45,6 +45,10 @@ pub struct RunInfo {
     /// `"detector"` or the detections file.
     pub detections: String,
     pub sparse_depth: Option<String>,
+    /// The observed depth file (recorded with [`super::DepthMode::Observed`]).
+    pub observed_depth: Option<String>,
+    /// The GT coordinate file (recorded with [`super::NocsMode::Gt`]).
+    pub gt_nocs: Option<String>,
     pub seed: u64,
     /// Image-level stage timings measured by the caller (reading inputs, detection, total);
     /// the pipeline's own are added.
@@ -90,6 +94,10 @@ pub fn prediction_record(prediction: &ImagePrediction, names: &OutputNames, info
         intrinsics: IntrinsicsRecord { fx: k.fx(), fy: k.fy(), cx: k.cx(), cy: k.cy() },
         detections: info.detections.clone(),
         sparse_depth: info.sparse_depth.clone(),
+        depth_source: prediction.depth_mode.name().to_owned(),
+        observed_depth: info.observed_depth.clone(),
+        nocs_source: prediction.nocs_mode.name().to_owned(),
+        gt_nocs: info.gt_nocs.clone(),
         seed: info.seed,
         outputs: OutputsRecord {
             json: names.json(),
@@ -129,6 +137,7 @@ fn object_record(object: &ObjectPrediction, names: &OutputNames) -> ObjectRecord
         tau: object.network.map(|n| n.tau),
         network_depth_m: object.network.map(|n| n.depth_m),
         network_radius_m: object.network.map(|n| n.radius_m),
+        mesh_refined: object.shape.as_ref().map(|s| s.refined),
         depth_m: lift.map(|l| l.depth_m()),
         radius_m: lift.map(|l| l.radius_m()),
         center_m: lift.map(|l| l.center_in_camera.coords.into()),
@@ -145,6 +154,7 @@ fn object_record(object: &ObjectPrediction, names: &OutputNames) -> ObjectRecord
         mesh_glb: ok.then(|| names.object_glb(object.index)),
         timings_ms: BTreeMap::from([
             ("shape".to_owned(), object.timings.shape_ms),
+            ("refine".to_owned(), object.timings.refine_ms),
             ("lift".to_owned(), object.timings.lift_ms),
             ("render".to_owned(), object.timings.render_ms),
             ("pose".to_owned(), object.timings.pose_ms),
@@ -178,6 +188,7 @@ fn rgb_od_record(outcome: &RgbOdOutcome) -> RgbOdRecord {
             radius_before_m: Some(correction.radius_before_m),
             radius_after_m: Some(correction.radius_after_m),
         },
+        RgbOdOutcome::NoPoint { reason } => RgbOdRecord { requested: true, applied: false, reason: Some(reason.clone()), ..RgbOdRecord::default() },
         RgbOdOutcome::NotApplied { point, rendered_depth_m, reason } => RgbOdRecord {
             requested: true,
             applied: false,

@@ -1,6 +1,7 @@
 //! The pose stage: NOCS coordinates of the crop against the back-projected rendered depth `D_r`,
 //! on the pixels of the detection mask that the lifted mesh covers → `camera_from_object` and
-//! the object's size.
+//! the object's size. (Study and oracle runs swap either input for a given map:
+//! [`super::modes`], [`correspondences_from`].)
 //!
 //! For each such image pixel `(col, row)`, the source point is the NOCS network's value at the
 //! crop pixel nearest to it ([`CropWindow::crop_from_image`], rounded), minus ½ (object frame,
@@ -19,6 +20,7 @@ use rand::Rng;
 
 use crate::geometry::similarity::{ransac_similarity, RansacConfig};
 use crate::geometry::{ImageSize, Intrinsics};
+use super::modes::{is_valid_depth, NocsMap};
 use crate::pipeline::crop::CropWindow;
 
 /// Settings of the pose stage.
@@ -60,6 +62,16 @@ pub struct PoseResult {
     pub ransac_iterations: usize,
 }
 
+/// Where the source (NOCS) point of a pixel comes from.
+#[derive(Debug, Clone, Copy)]
+pub enum NocsSamples<'a> {
+    /// The NOCS network's output for the crop `window`: `[3, P, P]` colours in `[0, 1]`, read at
+    /// the crop pixel nearest the image pixel.
+    Crop { window: &'a CropWindow, map: &'a [f32] },
+    /// A per-image map, read at the image pixel itself.
+    Image(&'a NocsMap),
+}
+
 /// The pairs of the pixels where `mask` is set and `rendered_depth_m` is finite and positive.
 /// `nocs_map` is the NOCS network's output for the crop `window`: `[3, P, P]` colours in
 /// `[0, 1]`. Pixels whose crop position falls outside the crop, or whose NOCS value is not
@@ -72,30 +84,56 @@ pub fn correspondences(
     window: &CropWindow,
     nocs_map: &[f32],
 ) -> Correspondences {
-    let p = window.size_px;
-    let plane = p * p;
+    correspondences_from(mask, rendered_depth_m, size, intrinsics, NocsSamples::Crop { window, map: nocs_map })
+}
+
+/// The pairs of the pixels where `mask` is set, `depth_m` is a measurement (finite, > 0: the
+/// rendered `D_r` or an observed map, see [`super::modes`]) and `nocs` has a finite
+/// coordinate. `mask` and `depth_m` are row-major of `size`; inputs of other sizes give no pairs.
+pub fn correspondences_from(
+    mask: &[bool],
+    depth_m: &[f32],
+    size: ImageSize,
+    intrinsics: &Intrinsics,
+    nocs: NocsSamples<'_>,
+) -> Correspondences {
     let mut out = Correspondences::default();
-    if mask.len() != size.area() || rendered_depth_m.len() != size.area() || nocs_map.len() != 3 * plane {
+    if mask.len() != size.area() || depth_m.len() != size.area() {
         return out;
     }
+    match nocs {
+        NocsSamples::Crop { window, map } if map.len() != 3 * window.size_px * window.size_px => return out,
+        NocsSamples::Image(map) if map.size() != size => return out,
+        _ => {}
+    }
     let width = size.width as usize;
-    for (k, (&inside, &depth)) in mask.iter().zip(rendered_depth_m).enumerate() {
-        if !inside || !depth.is_finite() || depth <= 0.0 {
+    for (k, (&inside, &depth)) in mask.iter().zip(depth_m).enumerate() {
+        if !inside || !is_valid_depth(depth) {
             continue;
         }
         let (col, row) = (k % width, k / width);
         let pixel = Point2::new(col as f64, row as f64);
-        let at = window.crop_from_image(&pixel);
-        let (i, j) = (at.x.round(), at.y.round());
-        if !(i >= 0.0 && j >= 0.0 && i < p as f64 && j < p as f64) {
+        let color = match nocs {
+            NocsSamples::Crop { window, map } => {
+                let p = window.size_px;
+                let plane = p * p;
+                let at = window.crop_from_image(&pixel);
+                let (i, j) = (at.x.round(), at.y.round());
+                if !(i >= 0.0 && j >= 0.0 && i < p as f64 && j < p as f64) {
+                    continue;
+                }
+                let c = j as usize * p + i as usize;
+                [map[c], map[plane + c], map[2 * plane + c]]
+            }
+            NocsSamples::Image(map) => match map.color(k) {
+                Some(color) => color,
+                None => continue,
+            },
+        };
+        if !color.iter().all(|v| v.is_finite()) {
             continue;
         }
-        let c = j as usize * p + i as usize;
-        let nocs = Point3::new(nocs_map[c], nocs_map[plane + c], nocs_map[2 * plane + c]);
-        if !nocs.coords.iter().all(|v| v.is_finite()) {
-            continue;
-        }
-        out.nocs.push(nocs.map(|v| f64::from(v) - 0.5));
+        out.nocs.push(Point3::new(f64::from(color[0]) - 0.5, f64::from(color[1]) - 0.5, f64::from(color[2]) - 0.5));
         out.points_in_camera.push(intrinsics.back_project(&pixel, f64::from(depth)));
         out.pixels.push((col as u32, row as u32));
     }

@@ -6,8 +6,12 @@
 //! and solves again with `Z̃, R̃` — same crop, same network outputs, no second network run.
 //!
 //! Points come from a sparse-depth file; [`assign_depth_points`] gives each to the detection
-//! whose mask holds its pixel (pixel = the point rounded to the nearest pixel centre).
+//! whose mask holds its pixel (pixel = the point rounded to the nearest pixel centre). From a
+//! depth map (`msos predict --sparse-depth depth.png`, `msos batch --rgb-od`) each object takes
+//! one pixel, [`depth_point_from_map`]: the valid mask pixel nearest the mask centroid.
 
+use super::modes::DepthMap;
+use super::{ObjectPrediction, RgbOdOutcome};
 use crate::io::detections::SparseDepthPoint;
 use crate::pipeline::detector::Detection;
 use crate::pipeline::PipelineError;
@@ -96,6 +100,63 @@ pub fn assign_depth_points(
     Ok(assigned.into_iter().map(|a| a.map(|(_, p)| p)).collect())
 }
 
+/// The one depth pixel an object takes from a depth map: of the pixels of `mask` with a
+/// measurement in `depth` (finite, > 0), the one nearest the centroid of the whole mask
+/// (Euclidean, pixel centres; a tie goes to the first in row-major order, so the choice is
+/// deterministic). The centroid rather than, say, the box centre: it lies on the object for the
+/// convex shapes of the six classes, and the nearest measured pixel to it is a point of the
+/// object's visible surface near its middle, where the rendered mesh is most likely to cover it.
+///
+/// `Ok(None)` when the mask has no pixel with a measurement; `Err` when `mask` is not of the
+/// depth map's size.
+pub fn depth_point_from_map(mask: &[bool], depth: &DepthMap) -> Result<Option<DepthPoint>, PipelineError> {
+    let size = depth.size();
+    if mask.len() != size.area() {
+        return Err(PipelineError::Predict(format!(
+            "a mask of {} pixels for a {}x{} depth map ({} pixels)",
+            mask.len(),
+            size.width,
+            size.height,
+            size.area()
+        )));
+    }
+    let width = size.width as usize;
+    let (mut count, mut sum_col, mut sum_row) = (0usize, 0.0f64, 0.0f64);
+    for (k, _) in mask.iter().enumerate().filter(|(_, m)| **m) {
+        count += 1;
+        sum_col += (k % width) as f64;
+        sum_row += (k / width) as f64;
+    }
+    if count == 0 {
+        return Ok(None);
+    }
+    let (centroid_col, centroid_row) = (sum_col / count as f64, sum_row / count as f64);
+    let mut best: Option<(f64, DepthPoint)> = None;
+    for (k, (&inside, &d)) in mask.iter().zip(depth.depth_m()).enumerate() {
+        if !inside || !super::modes::is_valid_depth(d) {
+            continue;
+        }
+        let (col, row) = (k % width, k / width);
+        let distance2 = (col as f64 - centroid_col).powi(2) + (row as f64 - centroid_row).powi(2);
+        if best.is_none_or(|(b, _)| distance2 < b) {
+            best = Some((distance2, DepthPoint { pixel: (col as u32, row as u32), depth_m: f64::from(d) }));
+        }
+    }
+    Ok(best.map(|(_, point)| point))
+}
+
+/// Records, for each object that RGB-OD was asked for but that got no depth point, why
+/// (`reasons` aligned with the objects by their index, `Some` = asked for, no point): its
+/// outcome becomes [`RgbOdOutcome::NoPoint`], its RGB result stands. Objects that had a point
+/// (their outcome is not [`RgbOdOutcome::NotRequested`]) are left alone.
+pub fn mark_missing_depth_points(objects: &mut [ObjectPrediction], reasons: &[Option<String>]) {
+    for object in objects.iter_mut() {
+        if let (RgbOdOutcome::NotRequested, Some(Some(reason))) = (&object.rgb_od, reasons.get(object.index)) {
+            object.rgb_od = RgbOdOutcome::NoPoint { reason: reason.clone() };
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -135,5 +196,60 @@ mod tests {
         assert!(message(&[p(2.0, 0.0, 1.0), p(3.0, 0.0, 1.0)]).contains("one point per object"));
         assert!(message(&[p(f64::NAN, 0.0, 1.0)]).contains("not finite"));
         assert!(message(&[p(0.0, 0.0, 0.0)]).contains("positive"));
+    }
+
+    #[test]
+    fn depth_point_is_the_valid_mask_pixel_nearest_the_centroid() {
+        use crate::geometry::ImageSize;
+        // 5x3 image, mask = the middle row; centroid (2, 1). Its depth is missing, so the
+        // nearest valid pixels are (1, 1) and (3, 1) at distance 1: the first in row-major order wins.
+        let size = ImageSize::new(5, 3);
+        let mask: Vec<bool> = (0..15).map(|k| k / 5 == 1).collect();
+        let mut depth = vec![2.0f32; 15];
+        depth[7] = 0.0;
+        depth[6] = 1.5;
+        let map = DepthMap::new(size, depth.clone()).unwrap();
+        assert_eq!(depth_point_from_map(&mask, &map).unwrap(), Some(DepthPoint { pixel: (1, 1), depth_m: 1.5 }));
+        depth[7] = 1.25;
+        let map = DepthMap::new(size, depth.clone()).unwrap();
+        assert_eq!(depth_point_from_map(&mask, &map).unwrap(), Some(DepthPoint { pixel: (2, 1), depth_m: 1.25 }));
+        // No measurement on the mask, an empty mask, a mask of another size.
+        let none = DepthMap::new(size, depth.iter().enumerate().map(|(k, &d)| if k / 5 == 1 { f32::NAN } else { d }).collect()).unwrap();
+        assert_eq!(depth_point_from_map(&mask, &none).unwrap(), None);
+        assert_eq!(depth_point_from_map(&[false; 15], &map).unwrap(), None);
+        assert!(depth_point_from_map(&[true; 4], &map).is_err());
+    }
+
+    #[test]
+    fn a_ring_takes_its_nearest_pixel_to_the_centroid_and_a_mask_without_depth_gets_a_reason() {
+        use crate::geometry::ImageSize;
+        // 7x7 image, the mask a ring: the border of the 5x5 square at columns/rows 1..=5. Its
+        // centroid (3, 3) is the hole; the nearest ring pixels are (3, 1), (1, 3), (5, 3), (3, 5)
+        // at distance 2, and the first in row-major order, (3, 1), is taken.
+        let size = ImageSize::new(7, 7);
+        let ring: Vec<bool> = (0..49)
+            .map(|k| {
+                let (c, r) = (k % 7, k / 7);
+                (1..=5).contains(&c) && (1..=5).contains(&r) && (c == 1 || c == 5 || r == 1 || r == 5)
+            })
+            .collect();
+        let depth: Vec<f32> = (0..49).map(|k| 1.0 + k as f32 / 100.0).collect();
+        let map = DepthMap::new(size, depth).unwrap();
+        assert_eq!(depth_point_from_map(&ring, &map).unwrap().map(|p| p.pixel), Some((3, 1)));
+        // No reading anywhere on the ring: no point, and the object records why.
+        let dry = DepthMap::new(size, vec![0.0; 49]).unwrap();
+        assert_eq!(depth_point_from_map(&ring, &dry).unwrap(), None);
+        let object = |index: usize, rgb_od: RgbOdOutcome| {
+            let mut o = ObjectPrediction::new(index, &Detection { category: Category::Can, score: 1.0, bbox: PixelBox { x_min: 1.0, y_min: 1.0, x_max: 5.0, y_max: 5.0 }, mask: ring.clone() });
+            o.rgb_od = rgb_od;
+            o
+        };
+        let point = DepthPoint { pixel: (3, 1), depth_m: 1.0 };
+        let kept = RgbOdOutcome::NotApplied { point, rendered_depth_m: None, reason: "x".into() };
+        let mut objects = vec![object(0, RgbOdOutcome::NotRequested), object(1, kept.clone()), object(2, RgbOdOutcome::NotRequested)];
+        mark_missing_depth_points(&mut objects, &[Some("no reading on its mask".into()), Some("ignored".into()), None]);
+        assert_eq!(objects[0].rgb_od, RgbOdOutcome::NoPoint { reason: "no reading on its mask".into() });
+        assert_eq!(objects[1].rgb_od, kept);
+        assert_eq!(objects[2].rgb_od, RgbOdOutcome::NotRequested);
     }
 }

@@ -7,7 +7,7 @@
 //! mesh's projected bounds, and the lifting fits exactly those bounds to the detected box. The
 //! occupancy is then cubified ([`crate::geometry::cubify`]) on the grid over `[-0.5, 0.5]³`, so the
 //! mesh is watertight, outward counter-clockwise (back faces can be culled) and in units of the
-//! object's box diagonal. The graph-conv refinement of the paper is not applied (yet).
+//! object's box diagonal. The graph-conv refinement of the paper follows in [`crate::pipeline::refine`].
 
 use std::collections::VecDeque;
 
@@ -33,12 +33,15 @@ impl Default for ShapeConfig {
 /// What the shape stage made of one object's logits.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ShapeResult {
-    /// `M_norm`: the cubified occupancy in the normalised view frame.
+    /// `M_norm` in the normalised view frame: the cubified occupancy, refined when `refined`.
     pub mesh_in_view: TriMesh,
     /// Voxels above the threshold.
     pub occupied_voxels: usize,
     /// Voxels kept after the component filter (= `occupied_voxels` without it).
     pub kept_voxels: usize,
+    /// Whether `mesh_in_view` is the refinement stage's output (set by the pipeline) rather than
+    /// the cubified voxels.
+    pub refined: bool,
 }
 
 /// `M_norm` from `V³` voxel logits (index `(z·V + y)·V + x`). `Err` says why there is no mesh
@@ -47,12 +50,25 @@ pub fn mesh_from_voxel_logits(logits: &[f32], resolution: usize, config: &ShapeC
     if resolution == 0 || logits.len() != resolution.pow(3) {
         return Err(format!("{} voxel logits do not make a {resolution}³ grid", logits.len()));
     }
-    let mut occupancy: Vec<bool> = logits.iter().map(|&l| l > config.logit_threshold).collect();
-    let occupied_voxels = occupancy.iter().filter(|&&o| o).count();
-    if occupied_voxels == 0 {
+    let occupancy: Vec<bool> = logits.iter().map(|&l| l > config.logit_threshold).collect();
+    if !occupancy.contains(&true) {
         return Err(format!("no voxel logit is above {} (the network predicts an empty shape)", config.logit_threshold));
     }
-    if config.keep_largest_component {
+    mesh_from_occupancy(occupancy, resolution, config.keep_largest_component)
+}
+
+/// `M_norm` from a `V³` occupancy (index `(z·V + y)·V + x`), the same way as from logits: the
+/// refinement stage's training meshes (`msos crops`) are made from GT occupancy by this function
+/// so that they are built exactly as at inference.
+pub fn mesh_from_occupancy(mut occupancy: Vec<bool>, resolution: usize, keep_largest_component: bool) -> Result<ShapeResult, String> {
+    if resolution == 0 || occupancy.len() != resolution.pow(3) {
+        return Err(format!("{} voxels do not make a {resolution}³ grid", occupancy.len()));
+    }
+    let occupied_voxels = occupancy.iter().filter(|&&o| o).count();
+    if occupied_voxels == 0 {
+        return Err("the occupancy is empty".to_owned());
+    }
+    if keep_largest_component {
         occupancy = largest_component(&occupancy, resolution);
     }
     let kept_voxels = occupancy.iter().filter(|&&o| o).count();
@@ -62,7 +78,7 @@ pub fn mesh_from_voxel_logits(logits: &[f32], resolution: usize, config: &ShapeC
     if mesh_in_view.triangles().is_empty() {
         return Err("cubify gave no faces".to_owned());
     }
-    Ok(ShapeResult { mesh_in_view, occupied_voxels, kept_voxels })
+    Ok(ShapeResult { mesh_in_view, occupied_voxels, kept_voxels, refined: false })
 }
 
 /// The largest 6-connected component of an `n³` occupancy (the first found on ties, in index

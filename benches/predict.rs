@@ -15,7 +15,8 @@
 //! of the pipeline's own [`ImageTimings`] and per-object timings. Object stages are summed over the
 //! objects (per-object elapsed times: the objects run in parallel, so the sums can exceed
 //! "objects (wall)", the stage's elapsed time). The mesh refinement runs, as in `msos predict`,
-//! when `models/refine.onnx` exists, unless `MSOS_PREDICT_BENCH_REFINE=off`.
+//! when `refine.onnx` exists, unless `MSOS_PREDICT_BENCH_REFINE=off`. Models are found as
+//! `msos predict` finds them (`$MSOS_MODELS`, `./models`, the checkout's `models/`).
 //!
 //! Run: `cargo bench --bench predict` (the summary alone: add `-- --summary-only`). Without an
 //! ONNX Runtime library (see `scripts/setup.sh`) the bench prints why and skips.
@@ -24,9 +25,9 @@
 
 use std::hint::black_box;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
-use criterion::Criterion;
+use criterion::{Criterion, SamplingMode};
 use image::RgbImage;
 use msos::dataset::Category;
 use msos::geometry::Intrinsics;
@@ -35,6 +36,7 @@ use msos::io::intrinsics::read_intrinsics_json;
 use msos::io::photo::read_photo;
 use msos::pipeline::crop::PixelBox;
 use msos::pipeline::detector::{Detection, DetectorConfig};
+use msos::pipeline::models::default_models_dir;
 use msos::pipeline::models::detector::DetectorModel;
 use msos::pipeline::predict::rgbod::{assign_depth_points, DepthPoint};
 use msos::pipeline::predict::{predict_image, ImagePrediction, ImageTimings, Networks, PredictConfig, PredictModes, ShippedNetworks};
@@ -102,7 +104,8 @@ fn read_scene_points(dir: &Path) -> Result<Vec<SparseDepthPoint>, String> {
 /// Loads the runtime, models and scene; `Err` says why the bench cannot run.
 fn load() -> Result<Setup, String> {
     let runtime = Runtime::global(&RuntimeConfig::default()).map_err(|e| e.to_string())?;
-    let models = Path::new(env!("CARGO_MANIFEST_DIR")).join("models");
+    // As `msos predict` finds them: $MSOS_MODELS, else ./models, else the checkout's models/.
+    let models = default_models_dir();
     // MSOS_PREDICT_BENCH_REFINE=off times the pipeline without the refinement (`--no-refine`).
     let refine = models.join("refine.onnx").is_file() && std::env::var("MSOS_PREDICT_BENCH_REFINE").map_or(true, |v| v != "off");
     let networks = ShippedNetworks::load(runtime, &models, refine).map_err(|e| e.to_string())?;
@@ -115,10 +118,11 @@ fn load() -> Result<Setup, String> {
     let depth_points = assign_depth_points(&points, &detections, rgb.width(), rgb.height()).map_err(|e| e.to_string())?;
     let config = PredictConfig { refine_mesh: refine, ..PredictConfig::new(networks.crop_size(), 0) };
     eprintln!(
-        "predict bench: {}x{} image, {} detections, mesh refinement {}, ONNX Runtime {} ({} intra-op threads), rayon {} threads",
+        "predict bench: {}x{} image, {} detections, models {}, mesh refinement {}, ONNX Runtime {} ({} intra-op threads), rayon {} threads",
         rgb.width(),
         rgb.height(),
         detections.len(),
+        models.display(),
         if refine { "on" } else { "off" },
         runtime.version(),
         runtime.threads(),
@@ -241,7 +245,9 @@ fn print_summary(setup: &Setup, runs: usize) {
 
 fn bench(c: &mut Criterion, setup: &Setup) {
     let mut group = c.benchmark_group("predict");
-    group.sample_size(30);
+    // One call is 0.1–0.3 s: flat sampling (the same iteration count in every sample) keeps a
+    // benchmark to about sample_size × one call instead of criterion's linear ramp.
+    group.sampling_mode(SamplingMode::Flat).sample_size(20).measurement_time(Duration::from_secs(4));
     group.bench_function("rgb_gt_detections", |b| b.iter(|| setup.predict(black_box(&setup.detections), &[])));
     group.bench_function("rgb_od_gt_detections", |b| b.iter(|| setup.predict(black_box(&setup.detections), &setup.depth_points)));
     group.bench_function("detector", |b| b.iter(|| setup.detect()));

@@ -109,9 +109,10 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--checkpoint", type=pathlib.Path, required=True)
     ap.add_argument("--out", type=pathlib.Path, required=True)
-    ap.add_argument("--data-seed", help="the `msos synth --seed` of the training data, when the shards do not record it")
+    ap.add_argument("--data-seed", help="the `msos synth --seed` of the training data (default: what the shards record)")
     args = ap.parse_args()
 
+    torch.manual_seed(0)  # the sample inputs of the export check
     ckpt = torch.load(args.checkpoint, weights_only=False, map_location="cpu")
     name, meta = ckpt["model_name"], ckpt["meta"]
     net, wrapper, spec = build(name, meta)
@@ -134,7 +135,8 @@ def main() -> None:
         "msos.classes": CLASS_NAMES,
         "msos.train_seed": str(ckpt.get("seed", "")),
         "msos.train_epochs": str(ckpt.get("epoch", "")),
-        "msos.data_seed": str(meta.get("data_seed") if meta.get("data_seed") is not None else (args.data_seed or "unknown")),
+        # An explicit --data-seed wins (e.g. "1,2" for a model fine-tuned on a second set).
+        "msos.data_seed": str(args.data_seed or (meta["data_seed"] if meta.get("data_seed") is not None else "unknown")),
         "msos.data_frames": str(meta.get("frames", "")),
         "msos.commit": git_commit(),
     }

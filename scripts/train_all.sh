@@ -24,6 +24,9 @@ msos=target/release/msos
 $msos synth --out "$work/synth_train" --split train --scenes "$scenes" --frames-per-scene "$frames" --seed $train_seed
 $msos synth --out "$work/synth_val" --split val --scenes "$val_scenes" --frames-per-scene 4 --seed $val_seed
 $msos crops "$work/synth_train" --split train --out "$work/crops" --size 96
+# A second, more varied training set (4x the scenes) for the MSOS fine-tune.
+$msos synth --out "$work/synth_train2" --split train --scenes 960 --frames-per-scene 2 --seed 2
+$msos crops "$work/synth_train2" --split train --out "$work/crops2" --size 96
 
 # The shipped msos and nocs models were trained side by side with one thread each (2 cores);
 # a 2-thread process next to anything else slows down many times over (DESIGN §6).
@@ -38,10 +41,13 @@ $py scripts/train.py --model detector --data "$work/crops" --out "$work/runs/det
 $py scripts/train.py --model detector --data "$work/crops" --out "$work/runs/detector_ft2" --epochs 12 --batch 8 --threads 2 \
   --lr 5e-4 --init "$work/runs/detector_ft/last.pt"
 
+# MSOS, second stage: 6 epochs on the varied set from the first stage's weights.
+$py scripts/train.py --model msos --data "$work/crops2" --out "$work/runs/msos_div" --epochs 6 --lr 5e-4 --threads 1 \
+  --init "$work/runs/msos/last.pt"
 # The graph-conv refinement: 2 epochs, batch 16, lr 1e-3, 1 thread (~8 crops/s here).
 $py scripts/train.py --model refine --data "$work/crops" --out "$work/runs/refine" --epochs 2 --batch 16 --lr 1e-3 --threads 1
 
-$py scripts/export_onnx.py --checkpoint "$work/runs/msos/last.pt" --out models/msos.onnx --data-seed $train_seed
+$py scripts/export_onnx.py --checkpoint "$work/runs/msos_div/last.pt" --out models/msos.onnx --data-seed "$train_seed,2"
 $py scripts/export_onnx.py --checkpoint "$work/runs/refine/last.pt" --out models/refine.onnx --data-seed $train_seed
 $py scripts/export_onnx.py --checkpoint "$work/runs/nocs/last.pt" --out models/nocs.onnx --data-seed $train_seed
 $py scripts/export_onnx.py --checkpoint "$work/runs/detector_ft2/last.pt" --out models/detector.onnx --data-seed $train_seed

@@ -146,7 +146,7 @@ pub struct BatchArgs {
     /// mesh. For ablations; the default runs it.
     #[arg(long)]
     pub no_refine: bool,
-    /// Folder with msos.onnx, nocs.onnx and detector.onnx (default: $MSOS_MODELS, ./models,
+    /// Folder with msos.onnx, nocs.onnx, refine.onnx and detector.onnx (default: $MSOS_MODELS, ./models,
     /// the shipped models/).
     #[arg(long, value_name = "DIR")]
     pub models: Option<PathBuf>,

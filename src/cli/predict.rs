@@ -33,8 +33,9 @@ use crate::pipeline::runtime::{Runtime, RuntimeConfig};
 /// For every bottle, bowl, camera, can, laptop and mug (the MSOS method, RA-L 2021): from RGB
 /// alone, or with one depth reading per object (RGB-OD, --sparse-depth).
 ///
-/// Per detection: a square crop around its box → the MSOS network (voxels → mesh, depth Z,
-/// radius R) → the mesh placed at depth Z on the box-centre ray and fitted to the 2D box →
+/// Per detection: a square crop around its box → the MSOS network (voxels → cubified mesh,
+/// depth Z, radius R) → the graph-conv refinement of the mesh (refine.onnx; --no-refine skips
+/// it) → the mesh placed at depth Z on the box-centre ray and fitted to the 2D box →
 /// its rendered depth → the NOCS network → RANSAC + Umeyama between the NOCS points and the
 /// rendered depth on the mask → pose and size. RGB-OD shifts Z by (observed − rendered depth)
 /// at the point, scales R with it, and solves again.
@@ -123,7 +124,7 @@ pub struct PredictArgs {
     /// Output folder (created if missing).
     #[arg(long, value_name = "DIR", default_value = ".")]
     pub out: PathBuf,
-    /// Folder with msos.onnx, nocs.onnx and detector.onnx (default: $MSOS_MODELS, ./models,
+    /// Folder with msos.onnx, nocs.onnx, refine.onnx and detector.onnx (default: $MSOS_MODELS, ./models,
     /// the shipped models/).
     #[arg(long, value_name = "DIR")]
     pub models: Option<PathBuf>,

@@ -57,10 +57,12 @@ pub struct ModelContract {
 
 /// A loaded ONNX model whose contract has been checked.
 ///
-/// `ort` sessions need `&mut` to run; the session sits behind a mutex so one model can be shared
-/// by the threads of a batch run (the global thread pool parallelises inside each run).
+/// `ort` sessions need `&mut` to run; each session sits behind a mutex so one model can be shared
+/// by the threads of a batch run (the global thread pool parallelises inside each run). A model
+/// that runs once per object can hold several sessions ([`OnnxModel::load_sessions`]).
 pub struct OnnxModel {
-    session: Mutex<Session>,
+    /// One session, or several ([`OnnxModel::load_sessions`]) that threads can run at once.
+    sessions: Vec<Mutex<Session>>,
     path: PathBuf,
     metadata: BTreeMap<String, String>,
     contract: ModelContract,
@@ -85,7 +87,18 @@ impl OnnxModel {
             path: path.to_path_buf(),
             problem,
         })?;
-        Ok(Self { session: Mutex::new(session), path: path.to_path_buf(), metadata, contract: *contract })
+        Ok(Self { sessions: vec![Mutex::new(session)], path: path.to_path_buf(), metadata, contract: *contract })
+    }
+
+    /// [`OnnxModel::load`] with `count` sessions of the model, for a model that is run once per
+    /// object from several threads: one session serialises the runs behind its lock, and a run
+    /// of a small graph does not keep two cores busy on its own.
+    pub fn load_sessions(runtime: &Runtime, path: &Path, contract: &ModelContract, count: usize) -> Result<Self, PipelineError> {
+        let mut model = Self::load(runtime, path, contract)?;
+        for _ in 1..count {
+            model.sessions.push(Mutex::new(open_session(runtime, path)?));
+        }
+        Ok(model)
     }
 
     pub fn path(&self) -> &Path {
@@ -142,7 +155,16 @@ impl OnnxModel {
             };
             values.push((std::borrow::Cow::Borrowed(spec.name), value));
         }
-        let mut session = self.session.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+        // A free session if there is one, else wait for the first.
+        let mut session = self
+            .sessions
+            .iter()
+            .find_map(|s| match s.try_lock() {
+                Ok(guard) => Some(guard),
+                Err(std::sync::TryLockError::Poisoned(poisoned)) => Some(poisoned.into_inner()),
+                Err(std::sync::TryLockError::WouldBlock) => None,
+            })
+            .unwrap_or_else(|| self.sessions[0].lock().unwrap_or_else(|poisoned| poisoned.into_inner()));
         let outputs = session
             .run(values)
             .map_err(|err| PipelineError::ort(format!("running {}", self.path.display()), err))?;

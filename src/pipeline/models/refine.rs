@@ -53,7 +53,11 @@ pub struct RefineModel {
 
 impl RefineModel {
     pub fn load(runtime: &Runtime, path: &Path) -> Result<Self, PipelineError> {
-        let model = OnnxModel::load(runtime, path, &CONTRACT)?;
+        // One session per rayon thread: `predict_image` refines the objects of an image in
+        // parallel, and a run of this small graph keeps about one core busy, so with a single
+        // session the runs queue on its lock (two sessions: ~20 ms less per 6-object image on
+        // 2 cores; the sessions give the same outputs).
+        let model = OnnxModel::load_sessions(runtime, path, &CONTRACT, rayon::current_num_threads())?;
         check_preprocessing(&model)?;
         let crop_size = super::metadata_usize(&model, "msos.crop_size")?;
         let voxel_size = super::metadata_usize(&model, "msos.voxel_size")?;

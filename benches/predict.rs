@@ -31,7 +31,7 @@ use criterion::{Criterion, SamplingMode};
 use image::RgbImage;
 use msos::dataset::Category;
 use msos::geometry::Intrinsics;
-use msos::io::detections::SparseDepthPoint;
+use msos::io::sparse_depth::SparseDepthPoint;
 use msos::io::intrinsics::read_intrinsics_json;
 use msos::io::photo::read_photo;
 use msos::pipeline::crop::PixelBox;

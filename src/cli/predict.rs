@@ -11,11 +11,10 @@ use anyhow::{bail, Context};
 use super::ExitCode;
 use crate::geometry::{ImageSize, Intrinsics};
 use crate::io::atomic::write_all_atomic;
-use crate::io::detections::{
-    read_detections, read_sparse_depth, CategoryIds, DetectionInput, DetectionOptions, DetectionsRead, SparseDepth, SparseDepthPoint,
-};
+use crate::io::detections::{read_detections, CategoryIds, DetectionInput, DetectionOptions, DetectionsRead};
 use crate::io::intrinsics::resolve_intrinsics;
 use crate::io::photo::read_photo;
+use crate::io::sparse_depth::{read_sparse_depth, SparseDepth, SparseDepthPoint};
 use crate::pipeline::detector::{Detection, DetectorConfig};
 use crate::pipeline::models::default_models_dir;
 use crate::pipeline::models::detector::DetectorModel;

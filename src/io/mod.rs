@@ -10,6 +10,7 @@ pub mod detections;
 pub mod error;
 pub mod glb;
 pub mod shards;
+pub mod sparse_depth;
 pub mod intrinsics;
 pub mod overlay;
 pub mod photo;

@@ -8,7 +8,8 @@ use std::process::Output;
 
 use image::{GrayImage, Luma, RgbImage};
 use msos::io::coco::{encode_counts_string, runs_from_mask};
-use msos::io::detections::{read_detections_json, read_sparse_depth, read_sparse_depth_json, SparseDepth};
+use msos::io::detections::read_detections_json;
+use msos::io::sparse_depth::{read_sparse_depth, read_sparse_depth_json, SparseDepth};
 use msos::io::png::{read_depth_png, write_depth_png, write_rgb_png, Depth16Image};
 use msos::io::prediction::{PredictionFile, StatusRecord};
 use msos::pipeline::predict::rgbod::depth_point_from_map;

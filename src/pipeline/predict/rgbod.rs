@@ -12,7 +12,7 @@
 
 use super::modes::DepthMap;
 use super::{ObjectPrediction, RgbOdOutcome};
-use crate::io::detections::SparseDepthPoint;
+use crate::io::sparse_depth::SparseDepthPoint;
 use crate::pipeline::detector::Detection;
 use crate::pipeline::PipelineError;
 

@@ -24,7 +24,7 @@ use crate::geometry::shape::{shape_metrics, ShapeMetricsConfig};
 use rand::SeedableRng;
 use crate::pipeline::models::default_models_dir;
 use crate::pipeline::runtime::{Runtime, RuntimeConfig};
-use crate::pipeline::targets::{depth_from_z_noce, radius_from_r_norm, view_from_object};
+use crate::pipeline::targets::{depth_from_z_noce, mesh_in_view, radius_from_r_norm};
 use crate::pipeline::training::{instance_sample, SampleConfig};
 
 /// Measure the networks' accuracy on a data set made by `msos synth` (use a seed not used for
@@ -149,8 +149,7 @@ pub fn run(args: CheckModelsArgs) -> anyhow::Result<super::ExitCode> {
             let mesh = read_obj_model(&args.dataset, &args.split, &instance.model).context("reading a GT mesh")?;
             if let Ok(sample) = instance_sample(&frame, instance, &mesh, &config)? {
                 let pose = instance.gt.as_ref().context("GT required")?.camera_from_object()?;
-                let rotation = view_from_object(&pose);
-                let gt_in_view = mesh.map_positions(|p| rotation * p)?;
+                let gt_in_view = mesh_in_view(&mesh, &pose)?;
                 samples.push((instance.category, sample, gt_in_view));
             }
         }

@@ -22,3 +22,9 @@ pub enum IoError {
     #[error("glTF: {0}")]
     Gltf(String),
 }
+
+/// An error's message with its source, for tests that check what a user is told.
+#[cfg(test)]
+pub(crate) fn error_text(err: &IoError) -> String {
+    format!("{err} {:?}", std::error::Error::source(err).map(|s| s.to_string()))
+}

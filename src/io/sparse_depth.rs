@@ -101,9 +101,7 @@ mod tests {
     use super::*;
     use crate::io::png::{write_depth_png, write_gray_png};
 
-    fn message(err: &IoError) -> String {
-        format!("{err} {:?}", std::error::Error::source(err).map(|s| s.to_string()))
-    }
+    use crate::io::error::error_text as message;
 
     #[test]
     fn reads_sparse_depth_and_rejects_malformed_files() {

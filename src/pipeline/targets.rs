@@ -14,7 +14,7 @@
 
 use nalgebra::{Point3, Rotation3, Similarity3};
 
-use crate::geometry::Intrinsics;
+use crate::geometry::{GeometryError, Intrinsics, TriMesh};
 
 /// The focal length used by the NOCE depth: `(fx + fy) / 2`, in pixels.
 pub fn focal_px(intrinsics: &Intrinsics) -> f64 {
@@ -45,6 +45,13 @@ pub fn radius_from_r_norm(r_norm: f64, depth_m: f64) -> f64 {
 /// `camera_from_object`).
 pub fn view_from_object(camera_from_object: &Similarity3<f64>) -> Rotation3<f64> {
     camera_from_object.isometry.rotation.to_rotation_matrix()
+}
+
+/// A mesh of the NOCS object frame in the normalised view frame (rotated by
+/// [`view_from_object`]): where voxel targets are cut and predicted meshes are compared.
+pub fn mesh_in_view(mesh_in_object: &TriMesh, camera_from_object: &Similarity3<f64>) -> Result<TriMesh, GeometryError> {
+    let rotation = view_from_object(camera_from_object);
+    mesh_in_object.map_positions(|p| rotation * p)
 }
 
 /// Places a mesh vertex of the normalised view frame in the camera frame, for an object whose

@@ -30,7 +30,7 @@ use super::crop::{crop_detection, CropConfig, PixelBox};
 use super::detector::{detector_input, detector_labels};
 use super::predict::shape::mesh_from_occupancy;
 use super::refine::{mesh_edges, CropProjection};
-use super::targets::{focal_px, r_norm, view_from_object, z_noce};
+use super::targets::{focal_px, mesh_in_view, r_norm, z_noce};
 
 /// Surface points sampled per mesh to mark the voxels the surface passes through.
 pub const SURFACE_SAMPLES: usize = 40_000;
@@ -120,10 +120,7 @@ pub fn instance_sample(frame: &Frame, instance: &FrameInstance, mesh_in_object: 
     let focal = focal_px(&frame.intrinsics);
     let tau = crop.window.tau();
 
-    let rotation = view_from_object(&pose);
-    let mesh_in_view = mesh_in_object
-        .map_positions(|p| rotation * p)
-        .map_err(|err| invalid(format!("instance {}: mesh: {err}", instance.instance_id)))?;
+    let mesh_in_view = mesh_in_view(mesh_in_object, &pose).map_err(|err| invalid(format!("instance {}: mesh: {err}", instance.instance_id)))?;
     let grid = VoxelGrid::unit_cube(config.voxel_size).map_err(|err| invalid(err.to_string()))?;
     let mut voxels = voxelize(&mesh_in_view, grid).map_err(|err| invalid(format!("instance {}: voxelize: {err}", instance.instance_id)))?;
     mark_surface_voxels(&mesh_in_view, &mut voxels).map_err(|err| invalid(format!("instance {}: surface voxels: {err}", instance.instance_id)))?;

@@ -339,9 +339,7 @@ mod tests {
     use crate::io::coco::{encode_counts_string, runs_from_mask};
     use crate::io::png::write_gray_png;
 
-    fn message(err: &IoError) -> String {
-        format!("{err} {:?}", std::error::Error::source(err).map(|s| s.to_string()))
-    }
+    use crate::io::error::error_text as message;
 
     #[test]
     fn reads_detections_with_masks_relative_to_the_file() {

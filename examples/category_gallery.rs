@@ -59,6 +59,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     tint: [1.0; 3],
                 },
                 centre_in_world: Point3::new(0.0, half_height, 0.0),
+                look: None,
                 radius_m: diagonal / 2.0,
             };
             let view = ViewConfig { elevation_deg: (25.0, 40.0), distance_m: (0.5, 0.5), max_roll_deg: 0.0 };

@@ -1,11 +1,15 @@
-//! Renders a few synthetic frames and lays out colour, NOCS coord, mask and depth side by side
-//! at half resolution: `docs/synth_contact_sheet.png`, the picture of what `msos synth` makes.
+//! Renders a few synthetic frames and lays out, per row at half resolution, a v1 frame's colour,
+//! then a v2 frame's colour, NOCS coord, mask and depth: `docs/synth_contact_sheet.png`, the
+//! picture of what `msos synth` makes (v2 beside v1).
 //!
-//! `cargo run --release --example contact_sheet -- [OUT.png] [SEED] [ROWS]`
+//! `cargo run --release --example contact_sheet -- [OUT.png] [SEED] [ROWS] [PHOTOS_DIR]`
+//! (the shipped sheet: `docs/synth_contact_sheet.png 2021 4 work/photos`, the bank of
+//! `scripts/photo_bank/build.sh`).
 
 use image::{Rgb, RgbImage};
 use msos::geometry::Intrinsics;
-use msos::synth::generate::{SynthConfig, make_frame, make_scene};
+use msos::synth::generate::{SynthConfig, SynthStyle, make_frame, make_scene};
+use msos::synth::photos::{PhotoBank, PhotoBankConfig};
 use msos::synth::render::{MASK_BACKGROUND, RenderedFrame};
 
 const PALETTE: [[u8; 3]; 8] = [
@@ -70,16 +74,24 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let out = args.first().map_or("docs/synth_contact_sheet.png", String::as_str);
     let seed: u64 = args.get(1).map_or(Ok(2021), |s| s.parse())?;
     let rows: u32 = args.get(2).map_or(Ok(4), |s| s.parse())?;
-    let config = SynthConfig::new(rows, 1, seed, "val", Intrinsics::camera25());
+    let photos = match args.get(3) {
+        Some(dir) => Some(std::sync::Arc::new(PhotoBank::load(std::path::Path::new(dir), &PhotoBankConfig::default())?)),
+        None => None,
+    };
+    let v1 = SynthConfig::new(rows, 1, seed, "val", Intrinsics::camera25()).with_style(SynthStyle::V1);
+    let config = SynthConfig { photos, ..SynthConfig::new(rows, 1, seed, "val", Intrinsics::real275()) };
     let (w, h) = (320, 240);
-    let mut sheet = RgbImage::from_pixel(4 * w + 5 * 4, rows * h + (rows + 1) * 4, Rgb([255, 255, 255]));
+    let mut sheet = RgbImage::from_pixel(5 * w + 6 * 4, rows * h + (rows + 1) * 4, Rgb([255, 255, 255]));
     for row in 0..rows {
+        let old = make_frame(&v1, &make_scene(&v1, row)?, row, 0)?;
         let scene = make_scene(&config, row)?;
         let frame = make_frame(&config, &scene, row, 0)?;
-        for (col, panel) in panels(&frame).iter().enumerate() {
+        let [v1_color, ..] = panels(&old);
+        let row_panels = std::iter::once(v1_color).chain(panels(&frame));
+        for (col, panel) in row_panels.enumerate() {
             image::imageops::replace(
                 &mut sheet,
-                panel,
+                &panel,
                 i64::from(4 + col as u32 * (w + 4)),
                 i64::from(4 + row * (h + 4)),
             );
@@ -87,7 +99,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let names: Vec<String> = frame
             .instances
             .iter()
-            .map(|i| format!("{}:{}", i.instance_id, i.category.map_or("distractor", |c| c.name())))
+            .map(|i| format!("{}:{}", i.instance_id, i.model.splitn(4, '_').nth(3).unwrap_or("?")))
             .collect();
         println!("row {row}: {}", names.join(" "));
     }

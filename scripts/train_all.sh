@@ -21,11 +21,11 @@ bash scripts/setup.sh
 cargo build --release --locked
 msos=target/release/msos
 
-$msos synth --out "$work/synth_train" --split train --scenes "$scenes" --frames-per-scene "$frames" --seed $train_seed
-$msos synth --out "$work/synth_val" --split val --scenes "$val_scenes" --frames-per-scene 4 --seed $val_seed
+$msos synth --out "$work/synth_train" --split train --scenes "$scenes" --frames-per-scene "$frames" --seed $train_seed --style v1
+$msos synth --out "$work/synth_val" --split val --scenes "$val_scenes" --frames-per-scene 4 --seed $val_seed --style v1
 $msos crops "$work/synth_train" --split train --out "$work/crops" --size 96
 # A second, more varied training set (4x the scenes) for the MSOS fine-tune.
-$msos synth --out "$work/synth_train2" --split train --scenes 960 --frames-per-scene 2 --seed 2
+$msos synth --out "$work/synth_train2" --split train --scenes 960 --frames-per-scene 2 --seed 2 --style v1
 $msos crops "$work/synth_train2" --split train --out "$work/crops2" --size 96
 
 # The shipped msos and nocs models were trained side by side with one thread each (2 cores);

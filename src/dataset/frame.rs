@@ -16,6 +16,7 @@ use super::layout::{DatasetSpec, FrameId, FramePaths};
 use super::meta::{MetaLine, read_meta};
 use super::{Category, DatasetError};
 use crate::geometry::{ImageSize, Intrinsics};
+use crate::io::intrinsics::read_intrinsics_json;
 use crate::io::png::{Depth16Image, DepthEncoding, read_depth_png, read_mask_png, read_rgb_png};
 
 /// Mask value of background pixels.
@@ -166,11 +167,15 @@ pub fn read_frame(spec: &DatasetSpec, id: &FrameId, options: &ReadOptions) -> Re
     require(&paths.meta, "the meta file")?;
     let color = read_rgb_png(&paths.color)?;
     let size = ImageSize::new(color.width(), color.height());
-    if let Some(k_size) = spec.intrinsics.size() {
-        check_size(&paths.color, color.dimensions(), k_size, "the data set's intrinsics")?;
+    let own = match paths.intrinsics.as_ref().filter(|p| p.is_file()) {
+        Some(path) => Some(read_intrinsics_json(path)?),
+        None => None,
+    };
+    let camera = own.unwrap_or(spec.intrinsics);
+    if let Some(k_size) = camera.size() {
+        check_size(&paths.color, color.dimensions(), k_size, if own.is_some() { "the frame's intrinsics" } else { "the data set's intrinsics" })?;
     }
-    let intrinsics = spec
-        .intrinsics
+    let intrinsics = camera
         .with_size(size)
         .map_err(|source| DatasetError::Geometry { path: paths.color.clone(), source })?;
     let mask = read_mask_png(&paths.mask)?;

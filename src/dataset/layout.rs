@@ -63,6 +63,9 @@ pub struct FramePaths {
     /// CAMERA25's composed (object + real background) depth, when the set has that folder.
     pub composed_depth: Option<PathBuf>,
     pub gt: Option<PathBuf>,
+    /// Synth sets: the frame's own camera (`<frame>_intrinsics.json`), which replaces the set's
+    /// `intrinsics.json` where the file exists (`msos synth --focal-px`).
+    pub intrinsics: Option<PathBuf>,
 }
 
 /// One split of a data set: where its frames, GT files and composed depths are, and its camera.
@@ -139,6 +142,7 @@ impl DatasetSpec {
                 .as_ref()
                 .map(|d| d.join(&id.scene).join(format!("{}_composed.png", id.frame))),
             gt: self.gts_dir.as_ref().map(|d| d.join(gt_name)),
+            intrinsics: (self.kind == DatasetKind::Synth).then(|| file("intrinsics.json")),
         }
     }
 }

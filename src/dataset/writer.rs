@@ -9,7 +9,7 @@ use super::DatasetError;
 use super::gt::GtFile;
 use super::layout::FrameId;
 use super::meta::{MetaLine, format_meta};
-use crate::geometry::TriMesh;
+use crate::geometry::{Intrinsics, TriMesh};
 use crate::geometry::obj::write_obj;
 use crate::io::atomic::write_atomic;
 use crate::io::png::{Depth16Image, write_depth_png, write_gray_png, write_rgb_png};
@@ -23,6 +23,9 @@ pub struct FrameFiles<'a> {
     pub mask: &'a GrayImage,
     pub meta: &'a [MetaLine],
     pub gt: &'a GtFile,
+    /// The frame's own camera, when it differs from the data set's `intrinsics.json`
+    /// (written as `<frame>_intrinsics.json`).
+    pub intrinsics: Option<&'a Intrinsics>,
 }
 
 fn write_text(path: &Path, text: &str) -> Result<(), DatasetError> {
@@ -46,6 +49,16 @@ pub fn write_synth_frame(root: &Path, split: &str, id: &FrameId, files: &FrameFi
     write_depth_png(&file("depth.png"), files.depth_mm)?;
     write_gray_png(&file("mask.png"), files.mask)?;
     write_text(&file("meta.txt"), &format_meta(files.meta))?;
+    let k_path = file("intrinsics.json");
+    match files.intrinsics {
+        Some(k) => write_text(&k_path, &crate::io::intrinsics::write_intrinsics_json(k))?,
+        // A frame rewritten without its own camera must not keep a stale one.
+        None => match std::fs::remove_file(&k_path) {
+            Ok(()) => {}
+            Err(err) if err.kind() == std::io::ErrorKind::NotFound => {}
+            Err(source) => return Err(DatasetError::Write { path: k_path, source }),
+        },
+    }
     let gt_path = gts_dir.join(format!("{}_{}.json", id.scene, id.frame));
     let json = gt_json(files.gt).map_err(|source| DatasetError::Json { path: gt_path.clone(), source })?;
     write_text(&gt_path, &json)

@@ -443,6 +443,57 @@ pub fn signed_volume(mesh: &TriMesh) -> f64 {
         .sum()
 }
 
+/// Helpers of the v2 shape families ([`super::families`], [`super::clutter`]), which build in
+/// metres and deform solids of revolution.
+impl MeshBuilder {
+    /// Like [`revolve`](Self::revolve) about the build frame's y axis, then moves the part's new
+    /// vertices through `map` (a non-uniform scale, a bend, bumps): a deformed solid of
+    /// revolution. Texture coordinates stay those of the undeformed profile. The part is
+    /// re-oriented outward afterwards; `map` must not fold it onto itself.
+    pub fn revolve_mapped(
+        &mut self,
+        profile: &[[f64; 2]],
+        segment_parts: &[Part],
+        segments: usize,
+        map: impl Fn(Point3<f64>) -> Point3<f64>,
+    ) -> Result<(), SynthError> {
+        let (first_vertex, first_triangle) = (self.positions.len(), self.triangles.len());
+        self.revolve(profile, segment_parts, segments, &Isometry3::identity())?;
+        for p in &mut self.positions[first_vertex..] {
+            *p = map(*p);
+        }
+        let volume: f64 = self.triangles[first_triangle..]
+            .iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|i| self.positions[i as usize].coords);
+                a.dot(&b.cross(&c))
+            })
+            .sum();
+        if !volume.is_finite() || volume == 0.0 {
+            return Err(SynthError::InvalidProfile("a mapped revolved part encloses no volume".into()));
+        }
+        if volume < 0.0 {
+            for (tri, uv) in self.triangles[first_triangle..].iter_mut().zip(&mut self.uvs[first_triangle..]) {
+                tri.swap(1, 2);
+                uv.swap(1, 2);
+            }
+        }
+        Ok(())
+    }
+
+    /// The tight-box diagonal of everything added so far, in build-frame units (metres for the
+    /// v2 families): the metric size [`build`](Self::build) normalises away. 0 when empty.
+    pub fn diagonal(&self) -> f64 {
+        let mut lo = Vector3::repeat(f64::INFINITY);
+        let mut hi = Vector3::repeat(f64::NEG_INFINITY);
+        for p in &self.positions {
+            lo = lo.inf(&p.coords);
+            hi = hi.sup(&p.coords);
+        }
+        if self.positions.is_empty() { 0.0 } else { (hi - lo).norm() }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -6,14 +6,19 @@
 //! seed gives the same bytes.
 
 use std::path::Path;
+use std::sync::Arc;
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 use super::SynthError;
+use super::photos::PhotoBank;
 use super::render::{RenderConfig, RenderedFrame, render_frame};
+use super::render_v2::render_frame_v2;
 use super::scene::{Scene, SceneConfig, ViewConfig, sample_scene, sample_view};
+use super::scene_v2::{SceneConfigV2, ViewConfigV2, sample_intrinsics, sample_scene_v2, sample_view_v2};
+use super::sensor::SensorConfig;
 use crate::dataset::gt::{GtFile, GtRecord, rows_from_matrix};
 use crate::dataset::layout::FrameId;
 use crate::dataset::meta::MetaLine;
@@ -25,6 +30,27 @@ use crate::io::intrinsics::write_intrinsics_json;
 /// Synset written in the meta lines of distractors (no ShapeNet category).
 pub const DISTRACTOR_SYNSET: &str = "00000000";
 
+/// Which generator makes the frames.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SynthStyle {
+    /// The first procedural look: one light, procedural textures, the v1 shapes. Kept
+    /// byte-for-byte: a seed gives the files it always gave.
+    V1,
+    /// Photographs as backdrops, tables, labels, prints and screens; shape families and clutter;
+    /// several lights and finishes; the camera and sensor model.
+    #[default]
+    V2,
+}
+
+impl SynthStyle {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::V1 => "v1",
+            Self::V2 => "v2",
+        }
+    }
+}
+
 /// Everything that decides a synthetic data set.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SynthConfig {
@@ -33,11 +59,24 @@ pub struct SynthConfig {
     pub seed: u64,
     /// Split folder name (`val` by default in the CLI).
     pub split: String,
-    /// Must carry the image size.
+    /// Must carry the image size. The data set's nominal camera (`intrinsics.json`); v2 frames
+    /// with [`SynthConfig::focal_px`] have their own, written beside them.
     pub intrinsics: Intrinsics,
+    pub style: SynthStyle,
+    /// v1 scenes and views.
     pub scene: SceneConfig,
     pub view: ViewConfig,
+    /// Both styles: dither, shadow map, creases. `noise_sigma` is v1's only (v2: `sensor`).
     pub render: RenderConfig,
+    /// v2 scenes (shapes, clutter, look), views and sensor.
+    pub scene_v2: SceneConfigV2,
+    pub view_v2: ViewConfigV2,
+    pub sensor: SensorConfig,
+    /// v2: draw each frame's focal length (pixels, fx = fy) log-uniformly in this range and write
+    /// the frame's `<frame>_intrinsics.json`. `None`: every frame has `intrinsics`.
+    pub focal_px: Option<(f64, f64)>,
+    /// v2: the photographs textures are cut from (`None`: procedural textures only).
+    pub photos: Option<Arc<PhotoBank>>,
 }
 
 /// What [`generate`] wrote.
@@ -89,10 +128,21 @@ impl SynthConfig {
             seed,
             split: split.to_string(),
             intrinsics,
+            style: SynthStyle::default(),
             scene: SceneConfig::default(),
             view: ViewConfig::default(),
             render: RenderConfig::default(),
+            scene_v2: SceneConfigV2::default(),
+            view_v2: ViewConfigV2::default(),
+            sensor: SensorConfig::default(),
+            focal_px: None,
+            photos: None,
         }
+    }
+
+    /// The same configuration in another style.
+    pub fn with_style(self, style: SynthStyle) -> Self {
+        Self { style, ..self }
     }
 
     fn validate(&self) -> Result<(), SynthError> {
@@ -113,14 +163,26 @@ impl SynthConfig {
         if self.intrinsics.size().is_none() {
             return Err(SynthError::InvalidConfig("intrinsics need an image size (width and height)".into()));
         }
-        Ok(())
+        if self.style == SynthStyle::V1 && (self.photos.is_some() || self.focal_px.is_some()) {
+            return Err(SynthError::InvalidConfig("photos and focal-length ranges are v2 options (--style v2)".into()));
+        }
+        if let Some((lo, hi)) = self.focal_px {
+            if !(lo.is_finite() && hi.is_finite() && 10.0 <= lo && lo <= hi && hi <= 100_000.0) {
+                return Err(SynthError::InvalidConfig(format!("focal length range {lo}..{hi} px (need 10 ≤ min ≤ max)")));
+            }
+        }
+        self.sensor.validate()
     }
 }
 
 /// Scene `scene` of the data set.
 pub fn make_scene(config: &SynthConfig, scene: u32) -> Result<Scene, SynthError> {
     let mut rng = scene_rng(config.seed, scene);
-    sample_scene(&config.scene, &format!("{}_{scene:05}", config.split), &mut rng)
+    let prefix = format!("{}_{scene:05}", config.split);
+    match config.style {
+        SynthStyle::V1 => sample_scene(&config.scene, &prefix, &mut rng),
+        SynthStyle::V2 => sample_scene_v2(&config.scene_v2, config.photos.as_deref(), &prefix, &mut rng),
+    }
 }
 
 /// Frame `frame` of an already drawn scene `scene`.
@@ -131,8 +193,18 @@ pub fn make_frame(
     frame: u32,
 ) -> Result<RenderedFrame, SynthError> {
     let mut rng = frame_rng(config.seed, scene_index, frame);
-    let camera_from_world = sample_view(scene, &config.intrinsics, &config.view, &mut rng)?;
-    render_frame(scene, &camera_from_world, &config.intrinsics, &config.render, &mut rng)
+    match config.style {
+        SynthStyle::V1 => {
+            let camera_from_world = sample_view(scene, &config.intrinsics, &config.view, &mut rng)?;
+            render_frame(scene, &camera_from_world, &config.intrinsics, &config.render, &mut rng)
+        }
+        SynthStyle::V2 => {
+            let intrinsics = sample_intrinsics(&config.intrinsics, config.focal_px, &mut rng)?;
+            let camera_from_world = sample_view_v2(scene, &intrinsics, &config.view_v2, &mut rng)?;
+            let (frame, _sensor) = render_frame_v2(scene, &camera_from_world, &intrinsics, &config.render, &config.sensor, &mut rng)?;
+            Ok(frame)
+        }
+    }
 }
 
 /// The meta lines (every object) and GT file (visible category objects) of a rendered frame.
@@ -181,6 +253,7 @@ fn write_one(config: &SynthConfig, out: &Path, scene_index: u32, frame: u32) -> 
         mask: &rendered.mask,
         meta: &meta,
         gt: &gt,
+        intrinsics: (rendered.intrinsics != config.intrinsics).then_some(&rendered.intrinsics),
     };
     write_synth_frame(out, &config.split, &id, &files)?;
     let mut models = 0;
@@ -236,17 +309,42 @@ fn write_provenance(config: &SynthConfig, out: &Path) -> Result<(), SynthError> 
         .get_mut("splits")
         .and_then(serde_json::Value::as_object_mut)
         .ok_or_else(|| invalid("has no \"splits\" object; remove it".to_owned()))?;
-    splits.insert(
-        config.split.clone(),
-        serde_json::json!({
-            "seed": config.seed,
-            "scenes": config.scenes,
-            "frames_per_scene": config.frames_per_scene,
-            "msos_version": env!("CARGO_PKG_VERSION"),
-        }),
-    );
+    splits.insert(config.split.clone(), provenance_record(config));
     let text = serde_json::to_string_pretty(&record).map_err(|err| invalid(err.to_string()))?;
     write_atomic(&path, text.as_bytes()).map_err(|source| SynthError::Io(crate::io::IoError::Write { path: path.clone(), source }))
+}
+
+/// What `synth.json` records of one split: the seed and counts, the generator (crate version
+/// and, where the binary was built from a git checkout, its commit), the style, and for v2 every
+/// option that shapes the data (the photo bank by folder, count and fingerprint).
+pub fn provenance_record(config: &SynthConfig) -> serde_json::Value {
+    let mut record = serde_json::json!({
+        "seed": config.seed,
+        "scenes": config.scenes,
+        "frames_per_scene": config.frames_per_scene,
+        "msos_version": env!("CARGO_PKG_VERSION"),
+        "generator_commit": option_env!("MSOS_GIT_COMMIT").unwrap_or("unknown"),
+        "style": config.style.name(),
+        "intrinsics": config.intrinsics,
+    });
+    if config.style == SynthStyle::V2 {
+        let photos = config.photos.as_ref().map(|bank| {
+            serde_json::json!({
+                "folder": bank.root.display().to_string(),
+                "count": bank.len(),
+                "fingerprint_fnv1a64": format!("{:016x}", bank.fingerprint),
+            })
+        });
+        record["v2"] = serde_json::json!({
+            "photos": photos,
+            "focal_px": config.focal_px,
+            "scene": format!("{:?}", config.scene_v2),
+            "view": format!("{:?}", config.view_v2),
+            "sensor": format!("{:?}", config.sensor),
+            "render": format!("{:?}", config.render),
+        });
+    }
+    record
 }
 
 /// The provenance file [`generate`] writes in the data set root.

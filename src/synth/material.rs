@@ -213,6 +213,11 @@ impl ObjectStyle {
         Self { materials: m }
     }
 
+    /// A style from explicit per-part materials (v2 clutter palettes).
+    pub fn from_materials(materials: [Material; Part::COUNT]) -> Self {
+        Self { materials }
+    }
+
     pub fn material(&self, part: Part) -> &Material {
         &self.materials[part.index()]
     }

@@ -5,12 +5,19 @@
 //! Everything random is drawn from an RNG the caller passes in, so a seed fixes the output.
 
 pub mod builder;
+pub mod clutter;
 pub mod devices;
 pub mod error;
+pub mod families;
 pub mod generate;
+pub mod look;
 pub mod material;
+pub mod photos;
 pub mod render;
+pub mod render_v2;
 pub mod scene;
+pub mod scene_v2;
+pub mod sensor;
 pub mod texture;
 pub mod vessels;
 

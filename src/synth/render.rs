@@ -84,6 +84,8 @@ pub struct RenderedFrame {
     pub exact_depth_m: Vec<f32>,
     /// Object-frame NOCS coordinate (−0.5..0.5) before quantisation; NaN off objects.
     pub exact_nocs: Vec<[f32; 3]>,
+    /// The camera of this frame (with its image size).
+    pub intrinsics: Intrinsics,
 }
 
 /// Encodes a NOCS coordinate (−0.5..0.5 per axis) as the data sets' coord colour, rounding
@@ -95,12 +97,12 @@ pub fn encode_nocs(p: [f32; 3], dither: [f32; 3]) -> [u8; 3] {
 
 /// Eight uniform values in [0, 1) from one 64-bit draw (8-bit resolution is plenty for dither
 /// and noise, and one draw per pixel keeps the RNG off the profile).
-fn uniforms8<R: Rng + ?Sized>(rng: &mut R) -> [f32; 8] {
+pub(crate) fn uniforms8<R: Rng + ?Sized>(rng: &mut R) -> [f32; 8] {
     rng.random::<u64>().to_le_bytes().map(|b| (f32::from(b) + 0.5) / 256.0)
 }
 
 /// The raster mesh id of `scene.objects[k]` (0 is the table).
-fn mesh_id_of(k: usize) -> Result<u32, SynthError> {
+pub(crate) fn mesh_id_of(k: usize) -> Result<u32, SynthError> {
     u32::try_from(k + 1)
         .ok()
         .filter(|&id| id != NO_HIT)
@@ -173,8 +175,8 @@ fn table_mesh(scene: &Scene) -> Result<(TriMesh, Vec<[f32; 3]>), SynthError> {
     Ok((TriMesh::new(positions, triangles)?, normals))
 }
 
-/// A depth map of the objects seen from the light, for shadow tests.
-struct ShadowMap {
+/// A depth map of the objects seen from a directional light, for shadow tests.
+pub(crate) struct ShadowMap {
     light_from_world: Isometry3<f64>,
     intrinsics: Intrinsics,
     depth_m: Vec<f32>,
@@ -182,12 +184,13 @@ struct ShadowMap {
 }
 
 impl ShadowMap {
-    fn new(scene: &Scene, side: u32) -> Result<Option<Self>, SynthError> {
+    /// The shadow map of a light in direction `towards` (unit, from the scene to the light);
+    /// `None` when `side` is 0 or the scene has no objects.
+    pub(crate) fn new(scene: &Scene, towards: Vector3<f64>, side: u32) -> Result<Option<Self>, SynthError> {
         if side == 0 || scene.objects.is_empty() {
             return Ok(None);
         }
         let distance = 4.0 * scene.radius_m + 2.0;
-        let towards = scene.light.towards_light_in_world.into_inner();
         let eye = scene.centre_in_world + towards * distance;
         let forward = -towards;
         let right = forward.cross(&Vector3::y()).normalize();
@@ -211,7 +214,7 @@ impl ShadowMap {
     }
 
     /// Fraction of light reaching a world point (3×3 percentage-closer filtering).
-    fn lit(&self, point_in_world: &Point3<f64>, bias_m: f32) -> f32 {
+    pub(crate) fn lit(&self, point_in_world: &Point3<f64>, bias_m: f32) -> f32 {
         let q = self.light_from_world * point_in_world;
         let Some(uv) = self.intrinsics.project(&q) else { return 1.0 };
         let (c0, r0) = (uv.x.round() as i64, uv.y.round() as i64);
@@ -228,20 +231,59 @@ impl ShadowMap {
         }
         lit as f32 / 9.0
     }
+
+    /// Fraction of light reaching a world point, filtered over a 3×3 grid of taps `spread_px`
+    /// shadow-map texels apart: 1 gives hard shadows, larger values a soft penumbra (an area
+    /// light's). The grid is rotated by `rotation` (sin, cos), a per-pixel hash, which turns
+    /// banding into noise.
+    pub(crate) fn lit_soft(&self, point_in_world: &Point3<f64>, bias_m: f32, spread_px: f32, rotation: (f32, f32)) -> f32 {
+        let q = self.light_from_world * point_in_world;
+        let Some(uv) = self.intrinsics.project(&q) else { return 1.0 };
+        let side = i64::from(self.side);
+        let depth = q.z as f32 - bias_m;
+        let (s, c) = rotation;
+        let (u0, v0) = (uv.x as f32, uv.y as f32);
+        // Round to the nearest texel without a libm call: shift into positive range first.
+        let nearest = |x: f32| (x + 0.5 + 65536.0) as i64 - 65536;
+        let mut lit = 0u32;
+        for a in -1..=1 {
+            for b in -1..=1 {
+                let (du, dv) = (a as f32 * spread_px, b as f32 * spread_px);
+                let (col, row) = (nearest(u0 + c * du - s * dv), nearest(v0 + s * du + c * dv));
+                if col < 0 || row < 0 || col >= side || row >= side || self.depth_m[(row * side + col) as usize] >= depth {
+                    lit += 1;
+                }
+            }
+        }
+        lit as f32 / 9.0
+    }
 }
 
-/// Renders one view of `scene` (`camera_from_world`: OpenCV camera axes). `intrinsics` must
-/// carry the image size. The RNG only drives the sensor noise and the dither.
-pub fn render_frame<R: Rng + ?Sized>(
+/// Where a pixel's ray ends, as [`trace`] hands it to a shading function.
+pub(crate) enum Surface {
+    /// Nothing hit: the background along this world-frame direction (unit length).
+    Background { ray_in_world: Vector3<f64> },
+    /// The table (mesh 0), with its outward face normal in the world frame.
+    Table { normal: [f32; 3], point_in_world: Point3<f64>, view: Vector3<f64> },
+    /// `scene.objects[k]`: triangle `triangle` at barycentric `w`, made of `part`.
+    Object { k: usize, triangle: usize, w: [f32; 3], part: Part, point_in_world: Point3<f64>, view: Vector3<f64> },
+}
+
+/// A rastered view: the table is mesh 0, `scene.objects[k]` mesh `k + 1`.
+pub(crate) struct ViewRaster {
+    pub buffer: RasterBuffer,
+    pub table_normals: Vec<[f32; 3]>,
+    pub camera_from_object: Vec<Similarity3<f64>>,
+}
+
+/// Rasters the table and every object of `scene` into one buffer.
+pub(crate) fn raster_view(
     scene: &Scene,
     camera_from_world: &Isometry3<f64>,
     intrinsics: &Intrinsics,
-    config: &RenderConfig,
-    rng: &mut R,
-) -> Result<RenderedFrame, SynthError> {
+) -> Result<ViewRaster, SynthError> {
     let size = intrinsics.size().ok_or_else(|| SynthError::InvalidConfig("intrinsics need an image size".into()))?;
     let camera_from_world_sim = Similarity3::from_isometry(*camera_from_world, 1.0);
-    let world_from_camera = camera_from_world.inverse();
     let raster = RasterConfig::default();
     let mut buffer = RasterBuffer::new(size);
     let (table, table_normals) = table_mesh(scene)?;
@@ -253,13 +295,51 @@ pub fn render_frame<R: Rng + ?Sized>(
         buffer.draw(&object.shape.mesh, &pose, intrinsics, mesh_id_of(k)?, &raster)?;
         camera_from_object.push(pose);
     }
-    let prepared: Vec<ObjectBuffers> =
-        scene.objects.iter().map(|o| ObjectBuffers { normals: o.shape.corner_normals(config.crease_deg) }).collect();
-    let shadow = ShadowMap::new(scene, config.shadow_map_px)?;
+    Ok(ViewRaster { buffer, table_normals, camera_from_object })
+}
 
+/// Every image of a view but colour, and the per-instance records: the ground truth.
+pub(crate) struct Traced {
+    pub coord: Vec<u8>,
+    pub depth_mm: Vec<u16>,
+    pub mask: Vec<u8>,
+    pub exact_nocs: Vec<[f32; 3]>,
+    pub instances: Vec<RenderedInstance>,
+}
+
+/// Walks every pixel of a rastered view once: writes its ground truth (depth, mask, NOCS coord,
+/// the instances' pixel counts, boxes and handle visibility) and calls `shade(i, surface, rng)`
+/// for its colour. The RNG draws one dither value per pixel before `shade` is called, so a
+/// shading function that draws from the same RNG interleaves with it deterministically.
+///
+/// How [`trace`] encodes the ground truth.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct TraceOptions {
+    /// Dither the coord and depth quantisation ([`RenderConfig::dither`]).
+    pub dither: bool,
+    /// Renormalise the raster's interpolation weights (see [`trace`]).
+    pub convex_weights: bool,
+}
+
+/// `options.convex_weights`: the raster decides coverage on snapped vertices but interpolates with the
+/// exact ones and clamps each weight to [0, 1], so at a pixel of a sliver triangle seen edge-on
+/// (under 1/256 px wide) the weights can sum to more than 1 and put the NOCS point outside the
+/// object's box (seen in v2's distant, oblique views: −0.536 on a bowl rim). Renormalising them
+/// keeps every NOCS point on its triangle. v1 keeps the raster's weights (its bytes are fixed).
+pub(crate) fn trace<R: Rng + ?Sized>(
+    scene: &Scene,
+    view: &ViewRaster,
+    camera_from_world: &Isometry3<f64>,
+    intrinsics: &Intrinsics,
+    options: TraceOptions,
+    rng: &mut R,
+    mut shade: impl FnMut(usize, &Surface, &mut R),
+) -> Result<Traced, SynthError> {
+    let size = intrinsics.size().ok_or_else(|| SynthError::InvalidConfig("intrinsics need an image size".into()))?;
+    let world_from_camera = camera_from_world.inverse();
+    let buffer = &view.buffer;
     let n = size.area();
     let width = size.width as usize;
-    let mut color = vec![0u8; 3 * n];
     let mut coord = vec![0u8; 3 * n];
     let mut depth_mm = vec![0u16; n];
     let mut mask = vec![MASK_BACKGROUND; n];
@@ -267,45 +347,30 @@ pub fn render_frame<R: Rng + ?Sized>(
     let mut pixel_count = vec![0usize; scene.objects.len()];
     let mut bbox = vec![[u32::MAX, u32::MAX, 0, 0]; scene.objects.len()];
     let mut handle_seen = vec![false; scene.objects.len()];
-
-    let sigma = if config.noise_sigma.1 > config.noise_sigma.0 {
-        rng.random_range(config.noise_sigma.0..=config.noise_sigma.1)
-    } else {
-        config.noise_sigma.0.max(0.0)
-    };
     let eye = world_from_camera * Point3::origin();
-    let light = &scene.light;
-    let to_light = light.towards_light_in_world.into_inner();
-    let to_light_f = [to_light.x as f32, to_light.y as f32, to_light.z as f32];
-    let object_index = |mesh_id: u32| mesh_id as usize - 1;
 
     for i in 0..n {
         let (col, row) = ((i % width) as u32, (i / width) as u32);
         let mesh_id = buffer.mesh_id()[i];
         let depth = buffer.depth_m()[i];
         let u = uniforms8(rng);
-        let dither = if config.dither { [u[0], u[1], u[2], u[3]] } else { [0.5; 4] };
-        let rgb: texture::Rgb = if mesh_id == NO_HIT {
+        let dither = if options.dither { [u[0], u[1], u[2], u[3]] } else { [0.5; 4] };
+        let surface = if mesh_id == NO_HIT {
             let ray = intrinsics.back_project(&Point2::new(f64::from(col), f64::from(row)), 1.0);
-            let dir = (world_from_camera.rotation * ray.coords).normalize();
-            scene.wall.color([dir.x as f32, dir.y as f32, dir.z as f32])
+            Surface::Background { ray_in_world: (world_from_camera.rotation * ray.coords).normalize() }
         } else {
             depth_mm[i] = (f64::from(depth) * 1000.0 + f64::from(dither[3])).floor().clamp(1.0, 65535.0) as u16;
             let triangle = buffer.triangle_id()[i] as usize;
             let w = buffer.barycentric()[i];
+            let sum = w[0] + w[1] + w[2];
+            let w = if options.convex_weights && (sum - 1.0).abs() > 1e-6 { w.map(|x| x / sum.max(1e-12)) } else { w };
             let ray_point = intrinsics.back_project(&Point2::new(f64::from(col), f64::from(row)), f64::from(depth));
             let point_in_world = world_from_camera * ray_point;
-            let view = (eye - point_in_world).normalize();
-            let view_f = [view.x as f32, view.y as f32, view.z as f32];
+            let view_dir = (eye - point_in_world).normalize();
             if mesh_id == 0 {
-                let normal = table_normals[triangle];
-                let (x, z) = (point_in_world.x as f32, point_in_world.z as f32);
-                let y = point_in_world.y as f32;
-                let albedo = scene.table.style.albedo(x + normal[0] * y, z + normal[2] * y);
-                let lit = shadow.as_ref().map_or(1.0, |s| s.lit(&point_in_world, 0.004));
-                shade(albedo, normal, view_f, to_light_f, lit, 0.15, 12.0, light)
+                Surface::Table { normal: view.table_normals[triangle], point_in_world, view: view_dir }
             } else {
-                let k = object_index(mesh_id);
+                let k = mesh_id as usize - 1;
                 let object = &scene.objects[k];
                 let tri = object.shape.mesh.triangles()[triangle];
                 let positions = object.shape.mesh.positions();
@@ -316,22 +381,7 @@ pub fn render_frame<R: Rng + ?Sized>(
                         p[a] += w[c] * q[a] as f32;
                     }
                 }
-                let nrm = prepared[k].normals[triangle];
-                let n_obj = nrm[0] * w[0] + nrm[1] * w[1] + nrm[2] * w[2];
-                let n_world = object.world_from_object.isometry.rotation * n_obj.cast::<f64>();
-                let n_world = n_world.try_normalize(1e-12).unwrap_or_else(Vector3::y);
-                let uv = object.shape.corner_uv[triangle];
-                let uv = [
-                    uv[0][0] * w[0] + uv[1][0] * w[1] + uv[2][0] * w[2],
-                    uv[0][1] * w[0] + uv[1][1] * w[1] + uv[2][1] * w[2],
-                ];
                 let part = object.shape.parts[triangle];
-                let material = object.style.material(part);
-                let albedo = material.albedo(uv);
-                let ndl = n_world.dot(&to_light) as f32;
-                let bias = 0.002 + 0.006 * (1.0 - ndl.clamp(0.0, 1.0));
-                let lit = if ndl > 0.0 { shadow.as_ref().map_or(1.0, |s| s.lit(&point_in_world, bias)) } else { 0.0 };
-                let nf = [n_world.x as f32, n_world.y as f32, n_world.z as f32];
                 mask[i] = object.instance_id;
                 exact_nocs[i] = p;
                 if object.shape.category.is_some() {
@@ -343,15 +393,10 @@ pub fn render_frame<R: Rng + ?Sized>(
                 if part == Part::Handle {
                     handle_seen[k] = true;
                 }
-                shade(albedo, nf, view_f, to_light_f, lit, material.specular, material.shininess, light)
+                Surface::Object { k, triangle, w, part, point_in_world, view: view_dir }
             }
         };
-        let v = uniforms8(rng);
-        for c in 0..3 {
-            // Irwin–Hall of two uniforms: triangular, variance 1/6, scaled to σ.
-            let noise = (v[2 * c] + v[2 * c + 1] - 1.0) * sigma * 6f32.sqrt();
-            color[3 * i + c] = ((rgb[c] + noise).clamp(0.0, 1.0) * 255.0).round() as u8;
-        }
+        shade(i, &surface, rng);
     }
 
     let instances = scene
@@ -362,23 +407,117 @@ pub fn render_frame<R: Rng + ?Sized>(
             instance_id: o.instance_id,
             category: o.shape.category,
             model: o.model.clone(),
-            camera_from_object: camera_from_object[k],
+            camera_from_object: view.camera_from_object[k],
             extents: o.shape.extents,
             pixel_count: pixel_count[k],
             bbox: (pixel_count[k] > 0).then_some(bbox[k]),
             handle_visible: o.shape.category != Some(Category::Mug) || handle_seen[k],
         })
         .collect();
+    Ok(Traced { coord, depth_mm, mask, exact_nocs, instances })
+}
+
+/// The shading normal (world frame, unit) and texture coordinates of an object hit.
+pub(crate) fn object_normal_uv(
+    object: &super::scene::SceneObject,
+    corner_normals: &[[Vector3<f32>; 3]],
+    triangle: usize,
+    w: [f32; 3],
+) -> (Vector3<f64>, [f32; 2]) {
+    let nrm = corner_normals[triangle];
+    let n_obj = nrm[0] * w[0] + nrm[1] * w[1] + nrm[2] * w[2];
+    let n_world = object.world_from_object.isometry.rotation * n_obj.cast::<f64>();
+    let n_world = n_world.try_normalize(1e-12).unwrap_or_else(Vector3::y);
+    let uv = object.shape.corner_uv[triangle];
+    let uv = [
+        uv[0][0] * w[0] + uv[1][0] * w[1] + uv[2][0] * w[2],
+        uv[0][1] * w[0] + uv[1][1] * w[1] + uv[2][1] * w[2],
+    ];
+    (n_world, uv)
+}
+
+/// Packs the images of a traced view and its colour into a frame.
+pub(crate) fn assemble(
+    intrinsics: &Intrinsics,
+    size: ImageSize,
+    color: RgbImage,
+    traced: Traced,
+    exact_depth_m: Vec<f32>,
+) -> Result<RenderedFrame, SynthError> {
     let image_error = || SynthError::InvalidConfig("image buffer size mismatch".into());
     Ok(RenderedFrame {
-        color: RgbImage::from_raw(size.width, size.height, color).ok_or_else(image_error)?,
-        coord: RgbImage::from_raw(size.width, size.height, coord).ok_or_else(image_error)?,
-        depth_mm: Depth16Image::from_raw(size.width, size.height, depth_mm).ok_or_else(image_error)?,
-        mask: GrayImage::from_raw(size.width, size.height, mask).ok_or_else(image_error)?,
-        instances,
-        exact_depth_m: buffer.depth_m().to_vec(),
-        exact_nocs,
+        color,
+        coord: RgbImage::from_raw(size.width, size.height, traced.coord).ok_or_else(image_error)?,
+        depth_mm: Depth16Image::from_raw(size.width, size.height, traced.depth_mm).ok_or_else(image_error)?,
+        mask: GrayImage::from_raw(size.width, size.height, traced.mask).ok_or_else(image_error)?,
+        instances: traced.instances,
+        exact_depth_m,
+        exact_nocs: traced.exact_nocs,
+        intrinsics: intrinsics.with_size(size)?,
     })
+}
+
+/// Renders one view of `scene` in the v1 look (`camera_from_world`: OpenCV camera axes).
+/// `intrinsics` must carry the image size. The RNG only drives the sensor noise and the dither.
+pub fn render_frame<R: Rng + ?Sized>(
+    scene: &Scene,
+    camera_from_world: &Isometry3<f64>,
+    intrinsics: &Intrinsics,
+    config: &RenderConfig,
+    rng: &mut R,
+) -> Result<RenderedFrame, SynthError> {
+    let size = intrinsics.size().ok_or_else(|| SynthError::InvalidConfig("intrinsics need an image size".into()))?;
+    let view = raster_view(scene, camera_from_world, intrinsics)?;
+    let prepared: Vec<ObjectBuffers> =
+        scene.objects.iter().map(|o| ObjectBuffers { normals: o.shape.corner_normals(config.crease_deg) }).collect();
+    let shadow = ShadowMap::new(scene, scene.light.towards_light_in_world.into_inner(), config.shadow_map_px)?;
+
+    let n = size.area();
+    let mut color = vec![0u8; 3 * n];
+    let sigma = if config.noise_sigma.1 > config.noise_sigma.0 {
+        rng.random_range(config.noise_sigma.0..=config.noise_sigma.1)
+    } else {
+        config.noise_sigma.0.max(0.0)
+    };
+    let light = &scene.light;
+    let to_light = light.towards_light_in_world.into_inner();
+    let to_light_f = [to_light.x as f32, to_light.y as f32, to_light.z as f32];
+
+    let options = TraceOptions { dither: config.dither, convex_weights: false };
+    let traced = trace(scene, &view, camera_from_world, intrinsics, options, rng, |i, surface, rng| {
+        let rgb: texture::Rgb = match *surface {
+            Surface::Background { ray_in_world: dir } => scene.wall.color([dir.x as f32, dir.y as f32, dir.z as f32]),
+            Surface::Table { normal, point_in_world, view } => {
+                let view_f = [view.x as f32, view.y as f32, view.z as f32];
+                let (x, z) = (point_in_world.x as f32, point_in_world.z as f32);
+                let y = point_in_world.y as f32;
+                let albedo = scene.table.style.albedo(x + normal[0] * y, z + normal[2] * y);
+                let lit = shadow.as_ref().map_or(1.0, |s| s.lit(&point_in_world, 0.004));
+                shade(albedo, normal, view_f, to_light_f, lit, 0.15, 12.0, light)
+            }
+            Surface::Object { k, triangle, w, part, point_in_world, view } => {
+                let view_f = [view.x as f32, view.y as f32, view.z as f32];
+                let object = &scene.objects[k];
+                let (n_world, uv) = object_normal_uv(object, &prepared[k].normals, triangle, w);
+                let material = object.style.material(part);
+                let albedo = material.albedo(uv);
+                let ndl = n_world.dot(&to_light) as f32;
+                let bias = 0.002 + 0.006 * (1.0 - ndl.clamp(0.0, 1.0));
+                let lit = if ndl > 0.0 { shadow.as_ref().map_or(1.0, |s| s.lit(&point_in_world, bias)) } else { 0.0 };
+                let nf = [n_world.x as f32, n_world.y as f32, n_world.z as f32];
+                shade(albedo, nf, view_f, to_light_f, lit, material.specular, material.shininess, light)
+            }
+        };
+        let v = uniforms8(rng);
+        for c in 0..3 {
+            // Irwin–Hall of two uniforms: triangular, variance 1/6, scaled to σ.
+            let noise = (v[2 * c] + v[2 * c + 1] - 1.0) * sigma * 6f32.sqrt();
+            color[3 * i + c] = ((rgb[c] + noise).clamp(0.0, 1.0) * 255.0).round() as u8;
+        }
+    })?;
+    let color = RgbImage::from_raw(size.width, size.height, color)
+        .ok_or_else(|| SynthError::InvalidConfig("image buffer size mismatch".into()))?;
+    assemble(intrinsics, size, color, traced, view.buffer.depth_m().to_vec())
 }
 
 /// Ambient + shadowed Lambertian + Blinn–Phong, with a two-sided normal.

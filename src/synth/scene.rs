@@ -93,6 +93,8 @@ pub struct Scene {
     /// Centre and radius of a sphere holding every object.
     pub centre_in_world: Point3<f64>,
     pub radius_m: f64,
+    /// The v2 look (photos, lights, finishes); `None` for a v1 scene.
+    pub look: Option<super::look::SceneLook>,
 }
 
 /// The metric tight-box diagonal for a shape: realistic sizes per category.
@@ -142,36 +144,12 @@ pub fn sample_scene<R: Rng + ?Sized>(
         candidates.push(Candidate { shape, scale, footprint_m, style });
     }
 
-    // Largest first: big footprints are the hard ones to fit.
-    let mut order: Vec<usize> = (0..candidates.len()).collect();
-    order.sort_by(|&a, &b| candidates[b].footprint_m.total_cmp(&candidates[a].footprint_m));
-    let packed: f64 = candidates.iter().map(|c| (c.footprint_m + config.gap_m).powi(2)).sum();
-    let mut area_r = packed.sqrt() * 1.4 + 0.03;
-    let mut placed: Vec<(usize, f64, f64)> = Vec::with_capacity(order.len());
-    for &i in &order {
-        let r = candidates[i].footprint_m;
-        loop {
-            let found = (0..200).find_map(|_| {
-                let (rho, phi) =
-                    ((area_r - r).max(0.0) * rng.random::<f64>().sqrt(), rng.random_range(0.0..std::f64::consts::TAU));
-                let (x, z) = (rho * phi.cos(), rho * phi.sin());
-                let free = placed
-                    .iter()
-                    .all(|&(j, xj, zj)| (x - xj).hypot(z - zj) > r + candidates[j].footprint_m + config.gap_m);
-                free.then_some((x, z))
-            });
-            if let Some((x, z)) = found {
-                placed.push((i, x, z));
-                break;
-            }
-            area_r *= 1.15;
-        }
-    }
-    placed.sort_by_key(|p| p.0);
+    let footprints: Vec<f64> = candidates.iter().map(|c| c.footprint_m).collect();
+    let placed = pack_footprints(&footprints, config.gap_m, 1.4, rng);
 
     let mut objects = Vec::with_capacity(candidates.len());
     let (mut lo, mut hi) = (Vector3::repeat(f64::INFINITY), Vector3::repeat(f64::NEG_INFINITY));
-    for ((i, x, z), c) in placed.into_iter().zip(candidates) {
+    for (i, ((x, z), c)) in placed.into_iter().zip(candidates).enumerate() {
         let yaw = rng.random_range(0.0..std::f64::consts::TAU);
         let half_height = c.scale * c.shape.extents.y / 2.0;
         let world_from_object = Similarity3::from_parts(
@@ -218,7 +196,38 @@ pub fn sample_scene<R: Rng + ?Sized>(
         centre_x_m: centre.x + rng.random_range(-slack..=slack),
         centre_z_m: centre.z + rng.random_range(-slack..=slack),
     };
-    Ok(Scene { objects, table, wall: WallStyle::sample(rng), light, centre_in_world: centre, radius_m })
+    Ok(Scene { objects, table, wall: WallStyle::sample(rng), light, centre_in_world: centre, radius_m, look: None })
+}
+
+/// Places discs of radius `footprints[i]` (metres) on the table plane without overlap (`gap_m`
+/// apart), largest first, uniformly in a disc whose radius starts at `spread` times the packed
+/// radius and grows until everything fits. Returns the `(x, z)` centres in input order.
+pub(crate) fn pack_footprints<R: Rng + ?Sized>(footprints: &[f64], gap_m: f64, spread: f64, rng: &mut R) -> Vec<(f64, f64)> {
+    // Largest first: big footprints are the hard ones to fit.
+    let mut order: Vec<usize> = (0..footprints.len()).collect();
+    order.sort_by(|&a, &b| footprints[b].total_cmp(&footprints[a]));
+    let packed: f64 = footprints.iter().map(|f| (f + gap_m).powi(2)).sum();
+    let mut area_r = packed.sqrt() * spread + 0.03;
+    let mut placed: Vec<(usize, f64, f64)> = Vec::with_capacity(order.len());
+    for &i in &order {
+        let r = footprints[i];
+        loop {
+            let found = (0..200).find_map(|_| {
+                let (rho, phi) =
+                    ((area_r - r).max(0.0) * rng.random::<f64>().sqrt(), rng.random_range(0.0..std::f64::consts::TAU));
+                let (x, z) = (rho * phi.cos(), rho * phi.sin());
+                let free = placed.iter().all(|&(j, xj, zj)| (x - xj).hypot(z - zj) > r + footprints[j] + gap_m);
+                free.then_some((x, z))
+            });
+            if let Some((x, z)) = found {
+                placed.push((i, x, z));
+                break;
+            }
+            area_r *= 1.15;
+        }
+    }
+    placed.sort_by_key(|p| p.0);
+    placed.into_iter().map(|(_, x, z)| (x, z)).collect()
 }
 
 /// A camera pose looking at the scene: elevation and distance from `config`, random azimuth, a
@@ -235,19 +244,7 @@ pub fn sample_view<R: Rng + ?Sized>(
     if !(0.0 < el0 && el0 <= el1 && el1 < 90.0 && 0.0 < d0 && d0 <= d1) {
         return Err(SynthError::InvalidConfig(format!("view elevation {el0}..{el1}°, distance {d0}..{d1} m")));
     }
-    let size = intrinsics.size().ok_or_else(|| SynthError::InvalidConfig("intrinsics need an image size".into()))?;
-    // Half field of view of the narrower image side, on its shorter half (an off-centre
-    // principal point narrows one side).
-    let half_fov = [
-        (intrinsics.cx() + 0.5) / intrinsics.fx(),
-        (f64::from(size.width) - 0.5 - intrinsics.cx()) / intrinsics.fx(),
-        (intrinsics.cy() + 0.5) / intrinsics.fy(),
-        (f64::from(size.height) - 0.5 - intrinsics.cy()) / intrinsics.fy(),
-    ]
-    .into_iter()
-    .fold(f64::INFINITY, f64::min)
-    .max(1e-3)
-    .atan();
+    let half_fov = half_fov_rad(intrinsics)?;
     let fit = scene.radius_m / half_fov.sin();
     let near = (fit * 0.8).clamp(d0, d1);
     let distance = near + (d1 - near) * rng.random::<f64>().powi(2);
@@ -262,17 +259,39 @@ pub fn sample_view<R: Rng + ?Sized>(
         );
     let eye = target
         + Vector3::new(elevation.cos() * azimuth.cos(), elevation.sin(), elevation.cos() * azimuth.sin()) * distance;
+    let roll = rng.random_range(-config.max_roll_deg..=config.max_roll_deg).to_radians();
+    Ok(camera_looking_at(&eye, &target, roll))
+}
+
+/// Half the field of view of the narrower image side, on its shorter half (an off-centre
+/// principal point narrows one side), radians.
+pub(crate) fn half_fov_rad(intrinsics: &Intrinsics) -> Result<f64, SynthError> {
+    let size = intrinsics.size().ok_or_else(|| SynthError::InvalidConfig("intrinsics need an image size".into()))?;
+    Ok([
+        (intrinsics.cx() + 0.5) / intrinsics.fx(),
+        (f64::from(size.width) - 0.5 - intrinsics.cx()) / intrinsics.fx(),
+        (intrinsics.cy() + 0.5) / intrinsics.fy(),
+        (f64::from(size.height) - 0.5 - intrinsics.cy()) / intrinsics.fy(),
+    ]
+    .into_iter()
+    .fold(f64::INFINITY, f64::min)
+    .max(1e-3)
+    .atan())
+}
+
+/// `camera_from_world` of a camera at `eye` looking at `target` with world `y` up, rolled by
+/// `roll` radians about its optical axis (OpenCV axes: x right, y down, z forward).
+pub(crate) fn camera_looking_at(eye: &Point3<f64>, target: &Point3<f64>, roll: f64) -> Isometry3<f64> {
     let forward = (target - eye).normalize();
     let right = forward.cross(&Vector3::y()).normalize();
     let down = forward.cross(&right);
-    let roll = rng.random_range(-config.max_roll_deg..=config.max_roll_deg).to_radians();
     let world_from_camera_rotation =
         Rotation3::from_basis_unchecked(&[right, down, forward]) * Rotation3::from_axis_angle(&Vector3::z_axis(), roll);
     let world_from_camera = Isometry3::from_parts(
         Translation3::from(eye.coords),
         UnitQuaternion::from_rotation_matrix(&world_from_camera_rotation),
     );
-    Ok(world_from_camera.inverse())
+    world_from_camera.inverse()
 }
 
 #[cfg(test)]

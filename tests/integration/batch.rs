@@ -40,7 +40,8 @@ const ORACLE: [&str; 6] = ["--detections", "gt", "--nocs", "gt", "--depth", "obs
 #[test]
 fn batch_oracle_evaluates_resumes_and_shards() {
     let dir = tempfile::tempdir().unwrap();
-    let root = synth_set(dir.path(), 2, 2, 31);
+    // Seed 41: the four v2 frames hold all six categories (the oracle must score on each).
+    let root = synth_set(dir.path(), 2, 2, 41);
     let full = dir.path().join("full");
     let run = batch(&root, &full, &ORACLE);
     assert_eq!(run.status.code(), Some(0), "{}", text(&run));
@@ -55,6 +56,8 @@ fn batch_oracle_evaluates_resumes_and_shards() {
     let ids: Vec<&str> = records.iter().map(|r| r.image_id.as_str()).collect();
     assert_eq!(ids, ["00000/0000", "00000/0001", "00001/0000", "00001/0001"]);
     assert!(records.iter().all(|r| r.predictions.len() == r.ground_truth.len()), "the oracle gives every GT object a pose");
+    let classes: std::collections::BTreeSet<_> = records.iter().flat_map(|r| &r.ground_truth).map(|g| g.category).collect();
+    assert_eq!(classes.len(), 6, "the set must hold all six categories: {classes:?}");
     // Shape and depth metrics where the frame has GT meshes and depth (synth: everywhere).
     assert!(records.iter().flat_map(|r| &r.predictions).all(|p| p.metrics.chamfer.is_some() && p.metrics.depth_rmse_m.is_some()));
     let prediction: msos::io::prediction::PredictionFile = serde_json::from_slice(&std::fs::read(full.join("frames/00000/0000.json")).unwrap()).unwrap();

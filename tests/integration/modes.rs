@@ -118,7 +118,8 @@ fn observed_depth_and_gt_nocs_give_the_gt_pose() {
 
 #[test]
 fn oracle_records_evaluate_to_one_hundred() {
-    let (_dir, frames) = synth_frames(3, 2, 22);
+    // Seed 32: the six v2 frames hold all six categories.
+    let (_dir, frames) = synth_frames(3, 2, 32);
     let records: Vec<_> = frames
         .iter()
         .map(|frame| {
@@ -133,6 +134,8 @@ fn oracle_records_evaluate_to_one_hundred() {
             record
         })
         .collect();
+    let classes: std::collections::BTreeSet<_> = records.iter().flat_map(|r| &r.ground_truth).map(|g| g.category).collect();
+    assert_eq!(classes.len(), 6, "the set must hold all six categories: {classes:?}");
     for mode in [IouMode::Legacy, IouMode::Aabb] {
         let result = evaluate(&records, &EvalConfig::with_mode(mode)).unwrap();
         // Per class (the mean is n/a when this small set misses a class): every headline column.

@@ -150,7 +150,7 @@ fn synth_set_reads_back_exactly() {
                     let p = decode_nocs([px[0], px[1], px[2]]);
                     let e = rendered.exact_nocs[i];
                     for a in 0..3 {
-                        assert!((p[a] - e[a] as f64).abs() <= 1.0 / 255.0 + 1e-6);
+                        assert!((p[a] - e[a] as f64).abs() <= 1.0 / 255.0 + 1e-6, "{id}: pixel {i} axis {a}: {} vs {}", p[a], e[a]);
                     }
                 }
             }
@@ -439,4 +439,185 @@ fn reader_reads_camera25_and_real275_layouts() {
     assert!(frame.instances.iter().all(|i| i.synset.is_none() && i.gt.is_none()));
     let ids: Vec<u8> = frame.instances.iter().map(|i| i.instance_id).collect();
     assert_eq!(ids, original.instances.iter().map(|i| i.instance_id).collect::<Vec<_>>());
+}
+
+/// FNV-1a 64 of a file's bytes (the hash the v1 golden list was written with).
+fn fnv1a64(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3))
+}
+
+/// `--style v1` keeps its bytes: the golden list was written by the v1 generator before v2 was
+/// added (`msos synth --out D --scenes 2 --frames-per-scene 2 --seed 5 --split val`, CAMERA25
+/// intrinsics), every file but `synth.json` (which records more now).
+#[test]
+fn synth_v1_still_gives_its_old_bytes() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("v1");
+    let run = msos_bin()
+        .args(["synth", "--out", out.to_str().unwrap(), "--scenes", "2", "--frames-per-scene", "2", "--seed", "5"])
+        .args(["--split", "val", "--style", "v1"])
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let golden = std::fs::read_to_string(crate::common::data_path(&["synth_v1", "seed5_2x2.fnv1a64"])).unwrap();
+    let files = all_files(&out);
+    let mut checked = 0;
+    for line in golden.lines() {
+        let (hash, name) = line.split_once("  ").unwrap();
+        let bytes = files.get(name).unwrap_or_else(|| panic!("v1 no longer writes {name}"));
+        assert_eq!(format!("{:016x}", fnv1a64(bytes)), hash, "{name} changed");
+        checked += 1;
+    }
+    assert_eq!(checked, 40);
+    assert_eq!(files.len(), checked + 1, "v1 writes a file it did not write before");
+    let record: serde_json::Value = serde_json::from_slice(&files["synth.json"]).unwrap();
+    assert_eq!(record["splits"]["val"]["style"], "v1");
+}
+
+/// Photographs of the test: smooth gradients with a few blobs (no real photo needed here).
+fn write_test_photos(dir: &Path, count: u32) {
+    std::fs::create_dir_all(dir).unwrap();
+    for k in 0..count {
+        let image = image::RgbImage::from_fn(160 + 16 * k, 120, |x, y| {
+            let blob = ((x as i32 - 60).pow(2) + (y as i32 - 50).pow(2)) < 400;
+            image::Rgb([(x * 255 / (160 + 16 * k)) as u8, (y * 2) as u8, if blob { 250 } else { (40 * k) as u8 }])
+        });
+        image.save(dir.join(format!("photo_{k}.png"))).unwrap();
+    }
+}
+
+fn v2_config_with_photos(photos: &Path, scenes: u32, frames: u32, seed: u64) -> SynthConfig {
+    let bank = msos::synth::photos::PhotoBank::load(photos, &Default::default()).unwrap();
+    SynthConfig {
+        photos: Some(std::sync::Arc::new(bank)),
+        focal_px: Some((400.0, 1600.0)),
+        ..SynthConfig::new(scenes, frames, seed, "val", Intrinsics::real275())
+    }
+}
+
+/// v2 with photos and per-frame focal lengths: the GT pose is still what the written coord and
+/// depth imply (through each frame's own intrinsics file), and the bytes do not depend on the
+/// thread count.
+#[test]
+fn synth_v2_with_photos_and_focal_lengths_keeps_exact_ground_truth() {
+    let dir = tempfile::tempdir().unwrap();
+    write_test_photos(&dir.path().join("photos"), 3);
+    let config = v2_config_with_photos(&dir.path().join("photos"), 4, 2, 23);
+    let root = dir.path().join("set");
+    generate(&config, &root, &|| {}).unwrap();
+    let spec = DatasetSpec::synth(&root, "val").unwrap();
+    let (mut checked, mut focal) = (0, Vec::new());
+    for id in list_frames(&spec).unwrap() {
+        let frame = read_frame(&spec, &id, &ReadOptions::default()).unwrap();
+        assert!(spec.frame_paths(&id).intrinsics.unwrap().is_file(), "{id}: no per-frame intrinsics");
+        assert_ne!(frame.intrinsics, spec.intrinsics);
+        focal.push(frame.intrinsics.fx());
+        for instance in frame.instances.iter().filter(|i| i.pixel_count >= MIN_PIXELS) {
+            let pairs = frame.correspondences(instance.instance_id).unwrap();
+            let fit = umeyama(&pairs.nocs, &pairs.points_in_camera).unwrap();
+            let (dt, dr, ds) = pose_errors(&fit, &instance.gt.unwrap().camera_from_object().unwrap());
+            assert!(dt < 1.0 && dr < 0.1 && ds < 1.0, "{id} instance {}: {dt} mm, {dr}°, {ds} mm", instance.instance_id);
+            checked += 1;
+        }
+    }
+    assert!(checked >= 8, "only {checked} instances were large enough");
+    assert!(focal.iter().all(|f| (400.0..=1600.0).contains(f)) && focal.windows(2).any(|w| w[0] != w[1]));
+    let record: serde_json::Value = serde_json::from_slice(&std::fs::read(root.join("synth.json")).unwrap()).unwrap();
+    let v2 = &record["splits"]["val"]["v2"];
+    assert_eq!((v2["photos"]["count"].as_u64(), record["splits"]["val"]["style"].as_str()), (Some(3), Some("v2")));
+    assert_eq!(v2["focal_px"], serde_json::json!([400.0, 1600.0]));
+
+    let one = dir.path().join("one_thread");
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    pool.install(|| generate(&config, &one, &|| {})).unwrap();
+    let (a, b) = (all_files(&root), all_files(&one));
+    assert_eq!(a.keys().collect::<Vec<_>>(), b.keys().collect::<Vec<_>>());
+    for (name, bytes) in &a {
+        if name != "synth.json" {
+            assert!(bytes == &b[name], "{name} differs with one thread");
+        }
+    }
+}
+
+/// v2 scenes hold clutter (class 0 in the meta, no GT record), objects of several families per
+/// category, and photos show up in the colour image but never in coord, depth or mask.
+#[test]
+fn synth_v2_scenes_have_families_clutter_and_photo_textures() {
+    let dir = tempfile::tempdir().unwrap();
+    write_test_photos(&dir.path().join("photos"), 2);
+    let with = v2_config_with_photos(&dir.path().join("photos"), 12, 1, 5);
+    let without = SynthConfig { photos: None, ..with.clone() };
+    let (mut families, mut clutter, mut categories) = (std::collections::BTreeSet::new(), 0, std::collections::BTreeSet::new());
+    for s in 0..12 {
+        let a = make_frame(&with, &make_scene(&with, s).unwrap(), s, 0).unwrap();
+        let b = make_frame(&without, &make_scene(&without, s).unwrap(), s, 0).unwrap();
+        // (Compared with assert!, not assert_eq!: a failure must not print two images.)
+        assert!(a.mask == b.mask && a.coord == b.coord && a.depth_mm == b.depth_mm, "scene {s}: photos moved the geometry");
+        assert!(a.color != b.color, "scene {s}: the photos do not show");
+        let (meta, gt) = frame_records(&FrameId::synth(s, 0), &a);
+        clutter += meta.iter().filter(|m| m.class_id == 0).count();
+        assert!(gt.instances.iter().all(|r| r.class_id != 0));
+        for line in meta.iter().filter(|m| m.class_id != 0) {
+            let family = line.model.splitn(4, '_').nth(3).unwrap().to_owned();
+            families.insert(family);
+            categories.insert(line.class_id);
+        }
+    }
+    assert!(clutter >= 10, "{clutter} clutter objects");
+    assert!(families.len() >= 10, "{families:?}");
+    assert_eq!(categories.len(), 6, "{categories:?}");
+}
+
+#[test]
+fn synth_cli_v2_options_fail_clearly() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("set");
+    let run = |extra: &[&str]| {
+        let o = msos_bin().args(["synth", "--out", out.to_str().unwrap(), "--scenes", "1", "--frames-per-scene", "1"]).args(extra).output().unwrap();
+        (o.status.code(), String::from_utf8_lossy(&o.stderr).into_owned())
+    };
+    let (code, err) = run(&["--photos", dir.path().join("nowhere").to_str().unwrap()]);
+    assert_ne!(code, Some(0));
+    assert!(err.contains("nowhere") && err.contains("photo"), "{err}");
+    let empty = dir.path().join("empty");
+    std::fs::create_dir(&empty).unwrap();
+    let (code, err) = run(&["--photos", empty.to_str().unwrap()]);
+    assert_ne!(code, Some(0));
+    assert!(err.contains("no .jpg"), "{err}");
+    let (code, err) = run(&["--style", "v1", "--focal-px", "400:800"]);
+    assert_ne!(code, Some(0));
+    assert!(err.contains("--style v2"), "{err}");
+    for bad in ["400", "x:800", "900:400", "0:10"] {
+        let (code, err) = run(&["--focal-px", bad]);
+        assert_eq!(code, Some(2), "{bad}: {err}");
+        assert!(err.contains("--focal-px"), "{err}");
+    }
+    assert!(!out.exists(), "nothing written on bad options");
+}
+
+/// The sha256 column of a photo manifest (`output_name package version path sha256 …`).
+fn manifest_hashes(path: &Path) -> std::collections::BTreeSet<String> {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    text.lines().skip(1).filter(|l| !l.trim().is_empty()).map(|l| l.split('\t').nth(4).unwrap().to_owned()).collect()
+}
+
+/// The held-out real photographs of the tests (none of the six classes, for the detector's
+/// negatives) decode through the photo bank's loader, and none of them is in the default bank
+/// the training data is textured from.
+#[test]
+fn test_photographs_load_and_stay_out_of_the_training_bank() {
+    let negatives = crate::common::data_path(&["photos", "negatives"]);
+    let bank = msos::synth::photos::PhotoBank::load(&negatives, &Default::default()).unwrap();
+    assert!(bank.len() >= 35, "{} negatives", bank.len());
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let training = manifest_hashes(&root.join("scripts/photo_bank/manifest.tsv"));
+    assert!(training.len() >= 150, "{} photos in the bank manifest", training.len());
+    for held_out in ["negatives.tsv", "positives.tsv"] {
+        let hashes = manifest_hashes(&crate::common::data_path(&["photos", held_out]));
+        assert!(!hashes.is_empty());
+        let shared: Vec<_> = hashes.intersection(&training).collect();
+        assert!(shared.is_empty(), "{held_out} shares photos with the training bank: {shared:?}");
+    }
+    let listed = manifest_hashes(&crate::common::data_path(&["photos", "negatives.tsv"])).len();
+    assert_eq!(listed, bank.len(), "negatives.tsv lists every negative once");
 }

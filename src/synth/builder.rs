@@ -340,8 +340,16 @@ impl MeshBuilder {
         self.parts.push(part);
     }
 
-    /// Orients the part added since triangle `start` outward (positive signed volume).
+    /// Orients the part added since triangle `start` outward (positive signed volume) and
+    /// counts it.
     fn close_part(&mut self, start: usize) -> Result<(), SynthError> {
+        self.orient_outward(start)?;
+        self.closed_parts += 1;
+        Ok(())
+    }
+
+    /// Flips the triangles added since `start` if they enclose negative volume.
+    fn orient_outward(&mut self, start: usize) -> Result<(), SynthError> {
         let volume: f64 = self.triangles[start..]
             .iter()
             .map(|t| {
@@ -358,7 +366,6 @@ impl MeshBuilder {
                 uv.swap(1, 2);
             }
         }
-        self.closed_parts += 1;
         Ok(())
     }
 
@@ -462,23 +469,10 @@ impl MeshBuilder {
         for p in &mut self.positions[first_vertex..] {
             *p = map(*p);
         }
-        let volume: f64 = self.triangles[first_triangle..]
-            .iter()
-            .map(|t| {
-                let [a, b, c] = t.map(|i| self.positions[i as usize].coords);
-                a.dot(&b.cross(&c))
-            })
-            .sum();
-        if !volume.is_finite() || volume == 0.0 {
-            return Err(SynthError::InvalidProfile("a mapped revolved part encloses no volume".into()));
-        }
-        if volume < 0.0 {
-            for (tri, uv) in self.triangles[first_triangle..].iter_mut().zip(&mut self.uvs[first_triangle..]) {
-                tri.swap(1, 2);
-                uv.swap(1, 2);
-            }
-        }
-        Ok(())
+        // Mapping can mirror the part; orient it again (it was counted by `revolve`).
+        self.orient_outward(first_triangle).map_err(|_| {
+            SynthError::InvalidProfile("a mapped revolved part encloses no volume".into())
+        })
     }
 
     /// The tight-box diagonal of everything added so far, in build-frame units (metres for the

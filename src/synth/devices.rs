@@ -245,6 +245,25 @@ pub fn shape<R: Rng + ?Sized>(category: Option<Category>, rng: &mut R) -> Result
     }
 }
 
+/// A laptop's lid opening (degrees from closed) from its display's area-weighted normal, and
+/// that normal's x component (0 for a lid hinged along x). Closed, the display faces down (−y);
+/// opened by θ it faces (0, −cos θ, sin θ).
+#[cfg(test)]
+pub(crate) fn lid_opening_deg(m: &SynthMesh) -> (f64, f64) {
+    let screen_normal: Vector3<f64> = m
+        .parts
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| **p == Part::Screen)
+        .map(|(t, _)| {
+            let [a, b, c] = m.mesh.triangle_points(t);
+            (b - a).cross(&(c - a))
+        })
+        .sum::<Vector3<f64>>()
+        .normalize();
+    (screen_normal.z.atan2(-screen_normal.y).to_degrees(), screen_normal.x)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -270,21 +289,9 @@ mod tests {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
         for _ in 0..20 {
             let m = laptop(&mut rng).unwrap();
-            let screen_normal: Vector3<f64> = m
-                .parts
-                .iter()
-                .enumerate()
-                .filter(|(_, p)| **p == Part::Screen)
-                .map(|(t, _)| {
-                    let [a, b, c] = m.mesh.triangle_points(t);
-                    (b - a).cross(&(c - a))
-                })
-                .sum::<Vector3<f64>>()
-                .normalize();
-            // Closed, the display faces down (−y); opened by θ it faces (0, −cos θ, sin θ).
-            let open = screen_normal.z.atan2(-screen_normal.y).to_degrees();
+            let (open, across) = lid_opening_deg(&m);
             assert!((70.0..=130.0).contains(&open), "{open}");
-            assert!(screen_normal.x.abs() < 1e-9);
+            assert!(across.abs() < 1e-9);
         }
     }
 }

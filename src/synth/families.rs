@@ -900,62 +900,99 @@ fn mug_band<R: Rng + ?Sized>(h: f64, p: f64, rng: &mut R) -> Option<(f64, f64)> 
     rng.random_bool(p).then(|| (h * rng.random_range(0.10..0.22), h * rng.random_range(0.75..0.9)))
 }
 
-fn espresso_cup<R: Rng + ?Sized>(rng: &mut R) -> Result<FamilyShape, SynthError> {
-    let h = ESPRESSO_CUP.draw(rng);
-    let rim = (h * rng.random_range(0.52..0.62)).clamp(0.0275, 0.0375);
-    let r_b = rim * rng.random_range(0.55..0.70);
-    let p = rng.random_range(0.45..0.9);
+/// How a cup's rim radius is drawn: a fraction of its height (clamped, metres), or absolute.
+enum Rim {
+    OfHeight { fraction: (f64, f64), clamp_m: (f64, f64) },
+    Absolute((f64, f64)),
+}
+
+/// The ranges of a small cup that often stands on a saucer (espresso, cappuccino).
+struct SaucerCupRanges {
+    size: SizeRange,
+    family: &'static str,
+    rim: Rim,
+    /// Base radius as a fraction of the rim's, and the wall's flare exponent.
+    base: (f64, f64),
+    flare: (f64, f64),
+    thickness_mm: (f64, f64),
+    bevel_mm: (f64, f64),
+    tube_r_mm: (f64, f64),
+    /// Handle ends as fractions of the height.
+    handle_top: (f64, f64),
+    handle_bottom: (f64, f64),
+    reach_mm: (f64, f64),
+    saucer_probability: f64,
+}
+
+const ESPRESSO_RANGES: SaucerCupRanges = SaucerCupRanges {
+    size: ESPRESSO_CUP,
+    family: "espresso_cup",
+    rim: Rim::OfHeight { fraction: (0.52, 0.62), clamp_m: (0.0275, 0.0375) },
+    base: (0.55, 0.70),
+    flare: (0.45, 0.9),
+    thickness_mm: (3.5, 5.0),
+    bevel_mm: (1.2, 2.2),
+    tube_r_mm: (2.5, 3.5),
+    handle_top: (0.62, 0.82),
+    handle_bottom: (0.25, 0.42),
+    reach_mm: (10.0, 16.0),
+    saucer_probability: 0.8,
+};
+
+const CAPPUCCINO_RANGES: SaucerCupRanges = SaucerCupRanges {
+    size: CAPPUCCINO_CUP,
+    family: "cappuccino_cup",
+    rim: Rim::Absolute((0.044, 0.056)),
+    base: (0.45, 0.58),
+    flare: (0.4, 0.7),
+    thickness_mm: (4.0, 5.5),
+    bevel_mm: (1.5, 2.5),
+    tube_r_mm: (3.5, 4.5),
+    handle_top: (0.6, 0.8),
+    handle_bottom: (0.28, 0.42),
+    reach_mm: (14.0, 22.0),
+    saucer_probability: 0.6,
+};
+
+fn saucer_cup<R: Rng + ?Sized>(ranges: &SaucerCupRanges, rng: &mut R) -> Result<FamilyShape, SynthError> {
+    let draw = |rng: &mut R, (a, b): (f64, f64)| rng.random_range(a..b);
+    let h = ranges.size.draw(rng);
+    let rim = match ranges.rim {
+        Rim::OfHeight { fraction, clamp_m } => (h * draw(rng, fraction)).clamp(clamp_m.0, clamp_m.1),
+        Rim::Absolute(range) => draw(rng, range),
+    };
+    let r_b = rim * draw(rng, ranges.base);
+    let p = draw(rng, ranges.flare);
     let r_out = move |y: f64| lerp(r_b, rim, (y / h).clamp(0.0, 1.0).powf(p));
     let cup = Cup {
         h,
         r_out: &r_out,
-        thickness: rng.random_range(3.5..5.0) * MM,
+        thickness: draw(rng, ranges.thickness_mm) * MM,
         floor_y: rng.random_range(6.0..10.0) * MM,
-        bevel: rng.random_range(1.2..2.2) * MM,
+        bevel: draw(rng, ranges.bevel_mm) * MM,
         label: mug_band(h, 0.3, rng),
         bottom_density: 1.6,
     };
-    let tube_r = rng.random_range(2.5..3.5) * MM;
+    let tube_r = draw(rng, ranges.tube_r_mm) * MM;
     let handle = HandleSpec {
-        y_top: h * rng.random_range(0.62..0.82),
-        y_bottom: h * rng.random_range(0.25..0.42),
+        y_top: h * draw(rng, ranges.handle_top),
+        y_bottom: h * draw(rng, ranges.handle_bottom),
         tube_r,
         tube_w: tube_r * rng.random_range(1.0..1.5),
-        reach: rng.random_range(10.0..16.0) * MM,
+        reach: draw(rng, ranges.reach_mm) * MM,
         exponent: rng.random_range(2.0..3.5),
     };
     let (b, base_r) = cup.build(&handle)?;
-    let saucer = if rng.random_bool(0.8) { Some(saucer(2.0 * base_r, rng)?) } else { None };
-    finish(b, Category::Mug, "espresso_cup", saucer)
+    let saucer = if rng.random_bool(ranges.saucer_probability) { Some(saucer(2.0 * base_r, rng)?) } else { None };
+    finish(b, Category::Mug, ranges.family, saucer)
+}
+
+fn espresso_cup<R: Rng + ?Sized>(rng: &mut R) -> Result<FamilyShape, SynthError> {
+    saucer_cup(&ESPRESSO_RANGES, rng)
 }
 
 fn cappuccino_cup<R: Rng + ?Sized>(rng: &mut R) -> Result<FamilyShape, SynthError> {
-    let h = CAPPUCCINO_CUP.draw(rng);
-    let rim = rng.random_range(0.044..0.056);
-    let r_b = rim * rng.random_range(0.45..0.58);
-    let p = rng.random_range(0.4..0.7);
-    let r_out = move |y: f64| lerp(r_b, rim, (y / h).clamp(0.0, 1.0).powf(p));
-    let cup = Cup {
-        h,
-        r_out: &r_out,
-        thickness: rng.random_range(4.0..5.5) * MM,
-        floor_y: rng.random_range(6.0..10.0) * MM,
-        bevel: rng.random_range(1.5..2.5) * MM,
-        label: mug_band(h, 0.3, rng),
-        bottom_density: 1.6,
-    };
-    let tube_r = rng.random_range(3.5..4.5) * MM;
-    let handle = HandleSpec {
-        y_top: h * rng.random_range(0.6..0.8),
-        y_bottom: h * rng.random_range(0.28..0.42),
-        tube_r,
-        tube_w: tube_r * rng.random_range(1.0..1.5),
-        reach: rng.random_range(14.0..22.0) * MM,
-        exponent: rng.random_range(2.0..3.5),
-    };
-    let (b, base_r) = cup.build(&handle)?;
-    let saucer = if rng.random_bool(0.6) { Some(saucer(2.0 * base_r, rng)?) } else { None };
-    finish(b, Category::Mug, "cappuccino_cup", saucer)
+    saucer_cup(&CAPPUCCINO_RANGES, rng)
 }
 
 fn straight_mug<R: Rng + ?Sized>(rng: &mut R) -> Result<FamilyShape, SynthError> {
@@ -1637,22 +1674,9 @@ pub(crate) mod tests {
         let mut range = (f64::INFINITY, f64::NEG_INFINITY);
         for _ in 0..40 {
             let s = category_shape(Category::Laptop, &mut r).unwrap();
-            let m = &s.mesh;
-            let screen_normal: Vector3<f64> = m
-                .parts
-                .iter()
-                .enumerate()
-                .filter(|(_, p)| **p == Part::Screen)
-                .map(|(t, _)| {
-                    let [a, b, c] = m.mesh.triangle_points(t);
-                    (b - a).cross(&(c - a))
-                })
-                .sum::<Vector3<f64>>()
-                .normalize();
-            // Closed, the display faces down (−y); opened by θ it faces (0, −cos θ, sin θ).
-            let open = screen_normal.z.atan2(-screen_normal.y).to_degrees();
+            let (open, across) = crate::synth::devices::lid_opening_deg(&s.mesh);
             assert!((40.0..=150.0).contains(&open), "{}: {open}", s.family);
-            assert!(screen_normal.x.abs() < 1e-9);
+            assert!(across.abs() < 1e-9);
             range = (range.0.min(open), range.1.max(open));
         }
         assert!(range.0 < 70.0 && range.1 > 120.0, "{range:?}");

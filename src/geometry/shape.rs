@@ -92,22 +92,22 @@ pub fn sample_metrics(
     }
     let predicted_tree = KdTree::new(&predicted.points)?;
     let ground_truth_tree = KdTree::new(&ground_truth.points)?;
-    let (to_ground_truth, cos_to_ground_truth) = one_way(predicted, ground_truth, &ground_truth_tree);
-    let (to_predicted, cos_to_predicted) = one_way(ground_truth, predicted, &predicted_tree);
+    let (to_ground_truth, cos_to_ground_truth) = one_way(predicted, &predicted_tree, ground_truth, &ground_truth_tree);
+    let (to_predicted, cos_to_predicted) = one_way(ground_truth, &ground_truth_tree, predicted, &predicted_tree);
     Ok(ShapeMetrics {
         chamfer: to_ground_truth + to_predicted,
         normal_consistency: 0.5 * (cos_to_ground_truth + cos_to_predicted),
     })
 }
 
-/// `(mean squared distance, mean |cos|)` from each sample of `from` to its nearest in `to`.
-fn one_way(from: &SurfaceSamples, to: &SurfaceSamples, to_tree: &KdTree) -> (f64, f64) {
+/// `(mean squared distance, mean |cos|)` from each sample of `from` to its nearest in `to`
+/// (the trees are over their points). The sums run in `from`'s order, whatever order the
+/// search visits the samples in.
+fn one_way(from: &SurfaceSamples, from_tree: &KdTree, to: &SurfaceSamples, to_tree: &KdTree) -> (f64, f64) {
     let (mut distance_sum, mut cos_sum) = (0.0, 0.0);
-    for (p, n) in from.points.iter().zip(&from.normals) {
-        if let Some((j, d)) = to_tree.nearest(p) {
-            distance_sum += d;
-            cos_sum += abs_cos(n, &to.normals[j]);
-        }
+    for (n, &(j, d)) in from.normals.iter().zip(to_tree.nearest_for_each(from_tree).unwrap_or_default().iter()) {
+        distance_sum += d;
+        cos_sum += abs_cos(n, &to.normals[j]);
     }
     let count = from.points.len() as f64;
     (distance_sum / count, cos_sum / count)
@@ -121,6 +121,7 @@ fn abs_cos(a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::geometry::knn::split_plane::SplitPlaneKdTree;
     use crate::geometry::mesh::fixtures::{cube, cuboid, uv_sphere};
     use nalgebra::Point3;
     use rand::SeedableRng;
@@ -215,6 +216,68 @@ mod tests {
         let flipped = TriMesh::new(p, t.iter().map(|&[a, b, c]| [a, c, b]).collect()).unwrap();
         let m = shape_metrics(&floor, &flipped, &ShapeMetricsConfig { samples: 2000 }, &mut rng()).unwrap();
         assert!((m.normal_consistency - 1.0).abs() < 1e-12);
+    }
+
+    /// `sample_metrics` with another nearest-neighbour search, summed in the same order.
+    fn metrics_with(
+        predicted: &SurfaceSamples,
+        ground_truth: &SurfaceSamples,
+        nearest: impl Fn(&SurfaceSamples, &Point3<f64>) -> (usize, f64),
+    ) -> ShapeMetrics {
+        let one_way = |from: &SurfaceSamples, to: &SurfaceSamples| {
+            let (mut distance_sum, mut cos_sum) = (0.0, 0.0);
+            for (p, n) in from.points.iter().zip(&from.normals) {
+                let (j, d) = nearest(to, p);
+                distance_sum += d;
+                cos_sum += abs_cos(n, &to.normals[j]);
+            }
+            (distance_sum / from.points.len() as f64, cos_sum / from.points.len() as f64)
+        };
+        let (a, ca) = one_way(predicted, ground_truth);
+        let (b, cb) = one_way(ground_truth, predicted);
+        ShapeMetrics { chamfer: a + b, normal_consistency: 0.5 * (ca + cb) }
+    }
+
+    /// A seeded soup of `n` random triangles in a box of `size` about `center`.
+    fn random_mesh(rng: &mut ChaCha8Rng, n: usize, center: Point3<f64>, size: f64) -> TriMesh {
+        let positions: Vec<Point3<f64>> = (0..3 * n)
+            .map(|_| center + Vector3::new(rng.random_range(-0.5..0.5), rng.random_range(-0.5..0.5), rng.random_range(-0.5..0.5)) * size)
+            .collect();
+        TriMesh::new(positions, (0..n as u32).map(|t| [3 * t, 3 * t + 1, 3 * t + 2]).collect()).unwrap()
+    }
+
+    #[test]
+    fn metrics_equal_brute_force_and_the_split_plane_tree_on_seeded_meshes() {
+        // Random triangle soups and spheres, overlapping and apart (a misplaced prediction):
+        // the k-d tree's metrics are those of a brute-force search and of the previous
+        // split-plane tree, bit for bit (the same nearest points, summed in the same order).
+        let mut rng = ChaCha8Rng::seed_from_u64(13);
+        let sphere = uv_sphere(0.07, 24, 48);
+        for (case, offset, samples) in [(0, 0.0, 3000), (1, 0.02, 2500), (2, 0.3, 2000), (3, 0.01, 10_000)] {
+            let predicted = random_mesh(&mut rng, 400, Point3::new(0.0, 0.0, 0.6), 0.15);
+            let ground_truth = if case == 3 {
+                sphere.map_positions(|p| p + Vector3::new(offset, 0.0, 0.6)).unwrap()
+            } else {
+                random_mesh(&mut rng, 300, Point3::new(offset, 0.0, 0.6), 0.12)
+            };
+            let config = ShapeMetricsConfig { samples };
+            let m = shape_metrics(&predicted, &ground_truth, &config, &mut ChaCha8Rng::seed_from_u64(case)).unwrap();
+            let mut sampling = ChaCha8Rng::seed_from_u64(case);
+            let p = predicted.sample_surface(samples, &mut sampling).unwrap();
+            let g = ground_truth.sample_surface(samples, &mut sampling).unwrap();
+            assert_eq!(sample_metrics(&p, &g).unwrap(), m);
+            let split_plane = |to: &SurfaceSamples| SplitPlaneKdTree::new(&to.points).unwrap();
+            let (p_tree, g_tree) = (split_plane(&p), split_plane(&g));
+            let old = metrics_with(&p, &g, |to, q| if std::ptr::eq(to, &p) { p_tree.nearest(q) } else { g_tree.nearest(q) }.unwrap());
+            assert_eq!(m, old, "case {case}: the previous tree's values");
+            if samples <= 3000 {
+                let brute = metrics_with(&p, &g, |to, q| {
+                    to.points.iter().enumerate().map(|(i, x)| (i, (x - q).norm_squared())).fold((0, f64::INFINITY), |b, c| if c.1 < b.1 { c } else { b })
+                });
+                assert_eq!(m, brute, "case {case}: brute force");
+            }
+            assert!(m.chamfer > 0.0 && m.normal_consistency > 0.0 && m.normal_consistency < 1.0, "case {case}: {m:?}");
+        }
     }
 
     #[test]

@@ -13,9 +13,18 @@ pub fn data_path(parts: &[&str]) -> PathBuf {
     path
 }
 
-/// The `msos` binary Cargo built for these tests.
+/// The `msos` binary Cargo built for these tests, run in the checkout with `$MSOS_MODELS`
+/// removed: a test that gives no `--models` gets the checkout's `models/`, never an override
+/// from the environment.
 pub fn msos_bin() -> std::process::Command {
-    std::process::Command::new(env!("CARGO_BIN_EXE_msos"))
+    let mut command = std::process::Command::new(env!("CARGO_BIN_EXE_msos"));
+    command.current_dir(env!("CARGO_MANIFEST_DIR")).env_remove(msos::pipeline::models::MODELS_ENV_VAR);
+    command
+}
+
+/// The checkout's `models/` (the shipped models), for tests: pinned, whatever `$MSOS_MODELS` says.
+pub fn shipped_models_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models")
 }
 
 /// The process-wide ONNX Runtime, found the way the binary finds it. Tests that need it fail

@@ -2,6 +2,7 @@
 //! the library's public API or the built `msos` binary. Fixtures live in `tests/data/<area>/`,
 //! each folder with a README saying where its files came from.
 
+mod accuracy;
 mod batch;
 mod coco;
 mod common;

@@ -1,4 +1,4 @@
-//! The shipped models (`models/`, or `$MSOS_MODELS`) through their Rust wrappers on real crops
+//! The shipped models (the checkout's `models/`, pinned: never `$MSOS_MODELS`) through their Rust wrappers on real crops
 //! of the example scene (a `msos synth` frame): every output has its contract's shape and is
 //! finite, and the refinement keeps the mesh's triangles and moves each vertex by at most its
 //! documented bound. Needs ONNX Runtime and the models.
@@ -9,7 +9,6 @@ use msos::io::intrinsics::resolve_intrinsics;
 use msos::io::photo::read_photo;
 use msos::pipeline::crop::{crop_detection, CropConfig, PixelBox};
 use msos::pipeline::detector::DetectorConfig;
-use msos::pipeline::models::default_models_dir;
 use msos::pipeline::models::detector::DetectorModel;
 use msos::pipeline::models::msos::MsosModel;
 use msos::pipeline::models::nocs::{NocsModel, CHANNELS};
@@ -17,7 +16,7 @@ use msos::pipeline::models::refine::RefineModel;
 use msos::pipeline::predict::shape::{mesh_from_voxel_logits, ShapeConfig};
 use msos::pipeline::refine::CropProjection;
 
-use super::common::runtime;
+use super::common::{runtime, shipped_models_dir};
 
 fn example(name: &str) -> std::path::PathBuf {
     std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("examples").join("scene").join(name)
@@ -32,7 +31,7 @@ fn max_refine_offset(stages: usize) -> f64 {
 #[test]
 fn shipped_models_give_finite_outputs_of_the_contract_shapes_on_example_crops() {
     let runtime = runtime();
-    let dir = default_models_dir();
+    let dir = shipped_models_dir();
     let msos = MsosModel::load(runtime, &dir.join("msos.onnx")).unwrap();
     let nocs = NocsModel::load(runtime, &dir.join("nocs.onnx")).unwrap();
     let refine = RefineModel::load(runtime, &dir.join("refine.onnx")).unwrap();
@@ -98,7 +97,7 @@ fn shipped_models_give_finite_outputs_of_the_contract_shapes_on_example_crops() 
 
 #[test]
 fn refinement_model_checks_its_inputs() {
-    let refine = RefineModel::load(runtime(), &default_models_dir().join("refine.onnx")).unwrap();
+    let refine = RefineModel::load(runtime(), &shipped_models_dir().join("refine.onnx")).unwrap();
     let p = refine.crop_size();
     let mesh = msos::geometry::mesh::uv_sphere(nalgebra::Point3::origin(), 0.3, 6, 8).unwrap();
     let intrinsics = msos::geometry::Intrinsics::camera25();

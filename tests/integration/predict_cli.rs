@@ -1,7 +1,7 @@
 //! `msos predict` through the binary: bad input of every kind → a clear error naming the file,
 //! exit code 1 and no output file (no model is needed: inputs are checked before models load);
 //! and end-to-end runs on `examples/scene/` with the models of the default models folder
-//! (`$MSOS_MODELS`, else `models/`: these tests fail until trained models are there).
+//! (the checkout's `models/`: `common::msos_bin` removes `$MSOS_MODELS`).
 
 use std::path::{Path, PathBuf};
 use std::process::Output;
@@ -183,7 +183,7 @@ fn check_outputs(dir: &Path, record: &PredictionFile) {
     assert_eq!(overlay.dimensions(), (640, 480));
 }
 
-/// Needs the models: `models/` (or `$MSOS_MODELS`) and ONNX Runtime.
+/// Needs the models (the checkout's `models/`) and ONNX Runtime.
 #[test]
 fn example_scene_end_to_end_with_detections_and_sparse_depth() {
     let out = tempfile::tempdir().unwrap();

@@ -134,7 +134,7 @@ fn read_record(dir: &Path) -> PredictionFile {
     serde_json::from_str(&std::fs::read_to_string(dir.join("color.json")).unwrap()).unwrap()
 }
 
-/// Needs the models (`models/` or `$MSOS_MODELS`) and ONNX Runtime, like the other end-to-end
+/// Needs the models (the checkout's `models/`) and ONNX Runtime, like the other end-to-end
 /// tests. The example from a COCO results file and depth.png (with the mug's depth removed)
 /// gives the results of detections.json + sparse_depth.json, except that the mug keeps its RGB
 /// result and says why. `--no-refine`: what is tested is the input plumbing, the same with or

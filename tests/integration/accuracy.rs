@@ -1,0 +1,204 @@
+//! Accuracy regression of the shipped models: CI fails when a model gets worse.
+//!
+//! A small `msos synth --style v1` set (the style the shipped models were trained on) is made in
+//! the test, with a fixed seed and the REAL275 intrinsics, 20 frames holding all six categories.
+//! `msos batch` runs over it through the binary with the checkout's `models/` (pinned with
+//! `--models`, never `$MSOS_MODELS`) in three modes — RGB with GT masks, RGB-OD with GT masks,
+//! RGB with the shipped detector — and `msos eval --iou legacy --json` scores each; the mean AP
+//! over the six classes must stay above the floors of [`FLOORS`], set a little under the shipped
+//! models' own figures on this set. The runs use `--outputs none --shape-samples 0` (the outputs
+//! and shape metrics are tested in `batch.rs`) and keep the mesh refinement (the default path).
+//!
+//! Then the example scene (`examples/scene`) through `msos predict` against its `gt.json`: every
+//! object gets a pose, and each pose's rotation and translation errors stay under bounds.
+//! Needs ONNX Runtime and the shipped models.
+
+use std::path::{Path, PathBuf};
+use std::process::Output;
+use std::sync::OnceLock;
+
+use msos::dataset::gt::{read_gt_file, AnyGtFile};
+use msos::dataset::Category;
+use msos::eval::matching::{is_symmetric, pose_error};
+use msos::eval::read_records;
+use msos::geometry::Intrinsics;
+use msos::io::prediction::{PredictionFile, StatusRecord};
+use msos::synth::generate::{generate, SynthConfig, SynthStyle};
+
+use crate::common::{msos_bin, shipped_models_dir};
+
+/// The set: 5 scenes × 4 frames, seed [`SEED`], REAL275 intrinsics, style v1: 84 GT objects,
+/// 12–16 of each category.
+const SEED: u64 = 7003;
+const SCENES: u32 = 5;
+const FRAMES_PER_SCENE: u32 = 4;
+
+/// One floor: in run `run`, the mean AP (%) of column `column` must be at least `floor`.
+struct Floor {
+    run: &'static str,
+    column: &'static str,
+    /// What the shipped models score (see models/README.md, "Accuracy regression test").
+    measured: f64,
+    floor: f64,
+}
+
+/// The shipped models' mean AP on the set above (`msos eval --iou legacy`), and the floors.
+/// Floors are the measured figure less max(2 points, 10 %): RANSAC and ONNX Runtime are
+/// deterministic here, so the margin only absorbs other CPUs' float rounding; a worse model
+/// moves these by far more (the MSOS Z head scaled by 1.2 fails RGB 3D25 and 10°10cm).
+const FLOORS: [Floor; 12] = [
+    Floor { run: "rgb_gt", column: "3D25", measured: 78.8, floor: 70.9 },
+    Floor { run: "rgb_gt", column: "3D50", measured: 31.7, floor: 28.5 },
+    Floor { run: "rgb_gt", column: "10deg10cm", measured: 15.9, floor: 13.9 },
+    Floor { run: "rgb_gt", column: "10cm", measured: 42.1, floor: 37.9 },
+    Floor { run: "rgbod_gt", column: "3D50", measured: 83.2, floor: 74.9 },
+    Floor { run: "rgbod_gt", column: "3D75", measured: 63.9, floor: 57.5 },
+    Floor { run: "rgbod_gt", column: "5deg5cm", measured: 22.7, floor: 20.4 },
+    Floor { run: "rgbod_gt", column: "10deg5cm", measured: 54.2, floor: 48.8 },
+    Floor { run: "rgb_detector", column: "3D25", measured: 42.3, floor: 38.1 },
+    Floor { run: "rgb_detector", column: "3D50", measured: 17.1, floor: 15.1 },
+    Floor { run: "rgb_detector", column: "10deg10cm", measured: 17.2, floor: 15.2 },
+    Floor { run: "rgb_detector", column: "10cm", measured: 29.1, floor: 26.2 },
+];
+
+/// `--detections gt` (RGB), `--detections gt --rgb-od`, `--detections model`.
+const RUNS: [(&str, &[&str]); 3] =
+    [("rgb_gt", &["--detections", "gt"]), ("rgbod_gt", &["--detections", "gt", "--rgb-od"]), ("rgb_detector", &["--detections", "model"])];
+
+fn text(out: &Output) -> String {
+    format!("stdout:\n{}\nstderr:\n{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr))
+}
+
+/// The set, made once per test process under Cargo's target tmp folder (fresh each run).
+fn synth_set() -> &'static Path {
+    static SET: OnceLock<PathBuf> = OnceLock::new();
+    SET.get_or_init(|| {
+        let root = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("accuracy_v1_seed{SEED}"));
+        if root.exists() {
+            std::fs::remove_dir_all(&root).unwrap();
+        }
+        let config = SynthConfig::new(SCENES, FRAMES_PER_SCENE, SEED, "val", Intrinsics::real275()).with_style(SynthStyle::V1);
+        generate(&config, &root, &|| {}).unwrap();
+        root
+    })
+}
+
+/// `msos batch` in one mode, then `msos eval --iou legacy --json`; returns the eval JSON.
+fn batch_and_eval(run: &str, extra: &[&str], out: &Path) -> serde_json::Value {
+    let root = synth_set();
+    let dir = out.join(run);
+    let batch = msos_bin()
+        .arg("batch")
+        .arg(root)
+        .args(["--split", "val", "--out"])
+        .arg(&dir)
+        .args(["--outputs", "none", "--shape-samples", "0", "--models"])
+        .arg(shipped_models_dir())
+        .args(extra)
+        .output()
+        .unwrap();
+    assert_eq!(batch.status.code(), Some(0), "{run}: {}", text(&batch));
+    let results = dir.join("results.jsonl");
+    let records = read_records(std::slice::from_ref(&results)).unwrap().records;
+    assert_eq!(records.len(), (SCENES * FRAMES_PER_SCENE) as usize, "{run}: one record per frame");
+    let classes: std::collections::BTreeSet<Category> = records.iter().flat_map(|r| &r.ground_truth).map(|g| g.category).collect();
+    assert_eq!(classes.len(), 6, "the set must hold all six categories: {classes:?}");
+    let json = dir.join("metrics.json");
+    let eval = msos_bin().arg("eval").arg(&results).args(["--iou", "legacy", "--json"]).arg(&json).output().unwrap();
+    assert_eq!(eval.status.code(), Some(0), "{run}: {}", text(&eval));
+    serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap()
+}
+
+/// Runs one mode and checks its floors; prints every headline figure (for updating the table).
+fn check_run(run: &str) {
+    let (_, extra) = RUNS.iter().find(|(name, _)| *name == run).unwrap();
+    let out = tempfile::tempdir().unwrap();
+    let metrics = batch_and_eval(run, extra, out.path());
+    let mean = &metrics["summary_percent"]["mean"];
+    println!("{run}: mean AP % {mean}");
+    let floors: Vec<&Floor> = FLOORS.iter().filter(|f| f.run == run).collect();
+    assert!(!floors.is_empty(), "{run}: no floors");
+    let failed: Vec<String> = floors
+        .iter()
+        .filter_map(|f| {
+            let value = mean[f.column].as_f64().unwrap_or(f64::NAN);
+            (value.is_nan() || value < f.floor).then(|| format!("{} {}: {value:.1} < floor {:.1} (shipped models: {:.1})", f.run, f.column, f.floor, f.measured))
+        })
+        .collect();
+    assert!(failed.is_empty(), "accuracy below the floors — a worse model?\n{}\nall: {mean}", failed.join("\n"));
+}
+
+#[test]
+fn accuracy_rgb_with_gt_masks_stays_above_its_floors() {
+    check_run("rgb_gt");
+}
+
+#[test]
+fn accuracy_rgbod_with_gt_masks_stays_above_its_floors() {
+    check_run("rgbod_gt");
+}
+
+#[test]
+fn accuracy_rgb_with_the_shipped_detector_stays_above_its_floors() {
+    check_run("rgb_detector");
+}
+
+fn example(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("examples").join("scene").join(name)
+}
+
+/// Per example object (matched to `gt.json` by category: one of each), `(category, degrees, cm)`.
+fn example_pose_errors(extra: &[&str]) -> Vec<(Category, f64, f64)> {
+    let out = tempfile::tempdir().unwrap();
+    let run = msos_bin()
+        .arg("predict")
+        .arg(example("color.png"))
+        .arg("--intrinsics")
+        .arg(example("K.json"))
+        .arg("--detections")
+        .arg(example("detections.json"))
+        .args(extra)
+        .arg("--models")
+        .arg(shipped_models_dir())
+        .arg("--out")
+        .arg(out.path())
+        .output()
+        .unwrap();
+    assert_eq!(run.status.code(), Some(0), "every example object gets a pose: {}", text(&run));
+    let record: PredictionFile = serde_json::from_slice(&std::fs::read(out.path().join("color.json")).unwrap()).unwrap();
+    let AnyGtFile::Ours(gt) = read_gt_file(&example("gt.json")).unwrap() else { panic!("examples/scene/gt.json: not msos's GT format") };
+    assert_eq!(record.objects.len(), gt.instances.len());
+    record
+        .objects
+        .iter()
+        .map(|object| {
+            assert_eq!(object.status, StatusRecord::Ok, "object {}: {:?}", object.index, object.reason);
+            let instance = gt.instances.iter().find(|i| i.class_id == object.class_id).unwrap();
+            let category = Category::from_class_id(instance.class_id).unwrap();
+            let to_matrix = |rows: &[[f64; 4]; 4]| nalgebra::Matrix4::from_fn(|r, c| rows[r][c]);
+            let error = pose_error(&to_matrix(&object.rt.unwrap()), &to_matrix(&instance.rt), is_symmetric(category, instance.handle_visibility == 1));
+            (category, error.rotation_deg, error.translation_cm)
+        })
+        .collect()
+}
+
+/// Bounds on the example's pose errors: (mode, max °, max cm, mean °, mean cm). The shipped
+/// models give RGB-OD max 21.3° / 11.9 cm, mean 10.4° / 3.5 cm; RGB max 21.5° / 29.0 cm, mean
+/// 9.8° / 14.4 cm (RGB's error is the network's depth Z).
+const EXAMPLE_BOUNDS: [(&str, f64, f64, f64, f64); 2] = [("RGB-OD", 30.0, 15.0, 14.0, 5.0), ("RGB", 30.0, 35.0, 14.0, 18.0)];
+
+#[test]
+fn example_scene_poses_are_close_to_its_ground_truth() {
+    let sparse = example("sparse_depth.json");
+    for (mode, max_deg, max_cm, mean_deg, mean_cm) in EXAMPLE_BOUNDS {
+        let extra: Vec<&str> = if mode == "RGB-OD" { vec!["--sparse-depth", sparse.to_str().unwrap()] } else { Vec::new() };
+        let errors = example_pose_errors(&extra);
+        println!("{mode}: {errors:?}");
+        for &(category, deg, cm) in &errors {
+            assert!(deg <= max_deg && cm <= max_cm, "{mode} {category}: {deg:.1}° {cm:.1} cm, bounds {max_deg}° {max_cm} cm");
+        }
+        let n = errors.len() as f64;
+        let (deg, cm) = (errors.iter().map(|e| e.1).sum::<f64>() / n, errors.iter().map(|e| e.2).sum::<f64>() / n);
+        assert!(deg <= mean_deg && cm <= mean_cm, "{mode} mean: {deg:.1}° {cm:.1} cm, bounds {mean_deg}° {mean_cm} cm");
+    }
+}

@@ -10,4 +10,17 @@ if ! command -v npm >/dev/null 2>&1; then
   exit 1
 fi
 npm ci --prefix scripts/gltf-validator --no-audit --no-fund --loglevel=error
+# numpy and pycocotools for scripts/convert_nocs_pkl.py's tests (real NOCS/SPD pickles hold numpy
+# arrays; the RLE is checked against pycocotools): a project-local venv, pinned; tests/
+# integration/convert_nocs.rs fails without it. Idempotent: the stamp names the pinned set.
+TEST_VENV=.venv-test
+TEST_PYTHON_PACKAGES="numpy==2.4.6 pycocotools==2.0.11"
+if [[ "$(cat "$TEST_VENV/.msos-packages" 2>/dev/null)" != "$TEST_PYTHON_PACKAGES" ]]; then
+  echo "test.sh: installing $TEST_PYTHON_PACKAGES into $TEST_VENV/"
+  rm -rf "$TEST_VENV"
+  python3 -m venv "$TEST_VENV"
+  # shellcheck disable=SC2086
+  "$TEST_VENV/bin/python" -m pip install --quiet --disable-pip-version-check --only-binary=:all: $TEST_PYTHON_PACKAGES
+  echo "$TEST_PYTHON_PACKAGES" > "$TEST_VENV/.msos-packages"
+fi
 cargo test --locked --all-features

@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
 """Tests of scripts/convert_nocs_pkl.py on pickles the tests write themselves
-(nocs_pickle_fixtures.py): the three conversions, with plain lists (standard library only, as
-in CI) and with numpy arrays when numpy is installed; its RLE against pycocotools when that is
-installed; and bad pickles -> exit code 1, a message naming the file, no output.
+(nocs_pickle_fixtures.py): the three conversions, with plain lists (the converter must work
+with the standard library only) and with numpy arrays; its RLE against pycocotools (numpy and
+pycocotools are skipped when missing here, but tests/integration/convert_nocs.rs runs this file
+in scripts/test.sh's .venv-test/, which has both, and fails on any skip); and bad pickles -> exit code 1, a message naming the file, no output.
 
     python3 scripts/tests/test_convert_nocs_pkl.py
 

@@ -1,11 +1,11 @@
-//! `scripts/convert_nocs_pkl.py` end to end: its Python unit tests, then pickles in the SPD /
-//! NOCS layouts (written by `scripts/tests/nocs_pickle_fixtures.py`, numpy arrays when numpy is
-//! installed, plain lists otherwise) converted and read back by msos's own readers: per-frame
-//! detections (`msos batch --detections DIR`), GT files (the data-set reader) and benchmark
-//! records (`msos eval`).
+//! `scripts/convert_nocs_pkl.py` end to end: its Python unit tests (none may be skipped), then
+//! pickles in the SPD / NOCS layouts (written by `scripts/tests/nocs_pickle_fixtures.py`, once
+//! with numpy arrays as the real files hold them and once as plain lists) converted and read back
+//! by msos's own readers: per-frame detections (`msos batch --detections DIR`), GT files (the
+//! data-set reader) and benchmark records (`msos eval`).
 //!
-//! Needs a Python 3 (`.venv/bin/python`, else `python3`); without one the test says so and
-//! passes (CI has python3: `scripts/setup.sh` needs it). numpy and pycocotools are optional.
+//! Needs the test venv `.venv-test/` with numpy and pycocotools, which `scripts/test.sh` installs
+//! (pinned); without it the test fails and says so — it never skips.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -19,10 +19,19 @@ fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-/// The Python to run the scripts with, if any.
-fn python() -> Option<PathBuf> {
-    let venv = root().join(".venv").join("bin").join("python");
-    [venv, PathBuf::from("python3")].into_iter().find(|p| Command::new(p).arg("--version").output().is_ok_and(|o| o.status.success()))
+/// The test venv's Python, checked to have numpy and pycocotools.
+fn python() -> PathBuf {
+    let python = root().join(".venv-test").join("bin").join("python");
+    let check = Command::new(&python).args(["-c", "import numpy, pycocotools.mask"]).output();
+    match check {
+        Ok(out) if out.status.success() => python,
+        Ok(out) => panic!(
+            "{} lacks numpy or pycocotools (run `bash scripts/test.sh`, which installs them):\n{}",
+            python.display(),
+            String::from_utf8_lossy(&out.stderr)
+        ),
+        Err(err) => panic!("cannot run {} ({err}): run `bash scripts/test.sh`, which makes the test venv", python.display()),
+    }
 }
 
 fn run_python(python: &Path, args: &[&str]) -> String {
@@ -33,17 +42,29 @@ fn run_python(python: &Path, args: &[&str]) -> String {
 }
 
 #[test]
-fn converted_pickles_read_back_in_msos() {
-    let Some(python) = python() else {
-        println!("skipped: no Python 3 found (.venv/bin/python or python3) to run scripts/convert_nocs_pkl.py");
-        return;
-    };
-    let unit = run_python(&python, &["scripts/tests/test_convert_nocs_pkl.py"]);
+fn converter_unit_tests_run_with_numpy_and_pycocotools_and_skip_none() {
+    let unit = run_python(&python(), &["scripts/tests/test_convert_nocs_pkl.py", "-v"]);
     println!("{unit}");
+    assert!(unit.contains("test_numpy_arrays") && unit.contains("test_strings_are_pycocotools_strings"), "{unit}");
+    assert!(!unit.contains("skipped"), "a Python test was skipped:\n{unit}");
+}
 
+#[test]
+fn converted_numpy_pickles_read_back_in_msos() {
+    converted_pickles_read_back_in_msos(false);
+}
+
+#[test]
+fn converted_plain_list_pickles_read_back_in_msos() {
+    converted_pickles_read_back_in_msos(true);
+}
+
+fn converted_pickles_read_back_in_msos(plain: bool) {
+    let python = python();
     let dir = tempfile::tempdir().unwrap();
     let d = |name: &str| dir.path().join(name).display().to_string();
-    run_python(&python, &["scripts/tests/nocs_pickle_fixtures.py", &d("")]);
+    let written = run_python(&python, &[&["scripts/tests/nocs_pickle_fixtures.py", &d("")][..], if plain { &["--plain"] } else { &[] }].concat());
+    assert!(written.contains(if plain { "plain lists" } else { "numpy arrays" }), "{written}");
     run_python(&python, &["scripts/convert_nocs_pkl.py", "detections", &d("mrcnn"), &d("det")]);
     run_python(&python, &["scripts/convert_nocs_pkl.py", "gts", &d("gts"), &d("gts_json")]);
     run_python(&python, &["scripts/convert_nocs_pkl.py", "records", &d("results"), &d("results.jsonl")]);

@@ -16,3 +16,4 @@ mod predict_cli;
 mod predict_inputs;
 mod runtime;
 mod synth;
+mod training_cli;

@@ -1,0 +1,156 @@
+//! `msos crops` and `msos check-models` through the binary on a tiny `--style v1` synth set:
+//! the crops shard read back holds, row for row, what `pipeline::crop` and `pipeline::targets`
+//! give for the same frames' GT (the input crop, class, `z_noce`, `r_norm`, `τ`, focal length,
+//! depth and radius, voxel occupancy); and check-models' JSON has every figure, finite and in
+//! range. check-models needs ONNX Runtime and the shipped models (pinned: the checkout's).
+
+use std::path::{Path, PathBuf};
+use std::process::Output;
+
+use msos::dataset::frame::{read_frame, DepthChoice, GtChoice, ReadOptions};
+use msos::dataset::layout::{list_frames, DatasetSpec};
+use msos::dataset::writer::read_obj_model;
+use msos::geometry::voxel::{voxelize, VoxelGrid};
+use msos::geometry::Intrinsics;
+use msos::pipeline::batch::instance_mask;
+use msos::pipeline::crop::{crop_detection, CropConfig, PixelBox};
+use msos::pipeline::targets::{focal_px, mesh_in_view, r_norm, z_noce};
+use msos::synth::generate::{generate, SynthConfig, SynthStyle};
+use safetensors::SafeTensors;
+
+use crate::common::{msos_bin, shipped_models_dir};
+
+fn text(out: &Output) -> String {
+    format!("stdout:\n{}\nstderr:\n{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr))
+}
+
+/// 1 scene × 2 frames, style v1, under `dir/data`.
+fn synth_set(dir: &Path, seed: u64) -> PathBuf {
+    let root = dir.join("data");
+    let config = SynthConfig::new(1, 2, seed, "val", Intrinsics::camera25()).with_style(SynthStyle::V1);
+    generate(&config, &root, &|| {}).unwrap();
+    root
+}
+
+fn f32s(tensors: &SafeTensors, name: &str) -> Vec<f32> {
+    let view = tensors.tensor(name).unwrap_or_else(|err| panic!("{name}: {err}"));
+    view.data().chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect()
+}
+
+#[test]
+fn crops_shard_reads_back_as_the_targets_of_its_frames() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = synth_set(dir.path(), 5);
+    let out = dir.path().join("crops");
+    let (p, v, min_pixels) = (32usize, 16usize, 150usize);
+    let run = msos_bin()
+        .arg("crops")
+        .arg(&root)
+        .args(["--split", "val", "--out"])
+        .arg(&out)
+        .args(["--size", &p.to_string(), "--voxels", &v.to_string(), "--detector-size", "160x128", "--min-pixels", &min_pixels.to_string()])
+        .output()
+        .unwrap();
+    assert_eq!(run.status.code(), Some(0), "{}", text(&run));
+    let bytes = std::fs::read(out.join("crops_0000.safetensors")).unwrap();
+    let tensors = SafeTensors::deserialize(&bytes).unwrap();
+    let meta: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("meta.json")).unwrap()).unwrap();
+    assert_eq!((meta["frames"].as_u64(), meta["crop_size"].as_u64(), meta["voxel_size"].as_u64()), (Some(2), Some(p as u64), Some(v as u64)));
+
+    // What the targets module and the crop code give for each kept GT instance, in frame order.
+    let spec = DatasetSpec::synth(&root, "val").unwrap();
+    let options = ReadOptions { coord: true, depth: DepthChoice::Skip, gt: GtChoice::Required };
+    let config = CropConfig::new(p);
+    let (mut inputs, mut classes, mut voxels) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut z, mut r, mut tau, mut focal, mut depth, mut radius) = (vec![], vec![], vec![], vec![], vec![], vec![]);
+    for id in list_frames(&spec).unwrap() {
+        let frame = read_frame(&spec, &id, &options).unwrap();
+        for instance in frame.instances.iter().filter(|i| i.pixel_count >= min_pixels) {
+            let mask = instance_mask(&frame, instance.instance_id);
+            let bbox = PixelBox::of_mask(&mask, frame.color.width()).unwrap();
+            let crop = crop_detection(frame.color.as_raw(), &mask, frame.color.width(), frame.color.height(), &bbox, &config).unwrap();
+            let pose = instance.gt.unwrap().camera_from_object().unwrap();
+            let (depth_m, radius_m, f, t) = (pose.isometry.translation.vector.z, pose.scaling() / 2.0, focal_px(&frame.intrinsics), crop.window.tau());
+            let mesh = read_obj_model(&root, "val", &instance.model).unwrap();
+            let grid = voxelize(&mesh_in_view(&mesh, &pose).unwrap(), VoxelGrid::unit_cube(v).unwrap()).unwrap();
+            inputs.extend(crop.input);
+            classes.push(i64::from(instance.category.class_id()));
+            voxels.push(grid.occupancy().to_vec());
+            z.push(z_noce(depth_m, t, f) as f32);
+            r.push(r_norm(radius_m, depth_m) as f32);
+            tau.push(t as f32);
+            focal.push(f as f32);
+            depth.push(depth_m as f32);
+            radius.push(radius_m as f32);
+        }
+    }
+    let n = classes.len();
+    assert!(n >= 4, "{n} instances");
+    assert_eq!(meta["instances"].as_u64(), Some(n as u64));
+    assert_eq!(tensors.tensor("input").unwrap().shape(), [n, 4, p, p]);
+    assert_eq!(f32s(&tensors, "input"), inputs, "the crops are the inference crops");
+    let class_ids: Vec<i64> =
+        tensors.tensor("class_id").unwrap().data().chunks_exact(8).map(|b| i64::from_le_bytes(b.try_into().unwrap())).collect();
+    assert_eq!(class_ids, classes);
+    for (name, want) in [("z_noce", &z), ("r_norm", &r), ("tau", &tau), ("focal_px", &focal), ("depth_m", &depth), ("radius_m", &radius)] {
+        assert_eq!(&f32s(&tensors, name), want, "{name}");
+    }
+    // The shard's voxels are the solid voxelisation plus the surface voxels: every solid voxel
+    // of the targets' view-frame mesh is set.
+    let shard_voxels = tensors.tensor("voxels").unwrap().data();
+    assert_eq!(shard_voxels.len(), n * v * v * v);
+    for (k, solid) in voxels.iter().enumerate() {
+        let row = &shard_voxels[k * v * v * v..(k + 1) * v * v * v];
+        assert!(solid.iter().zip(row).all(|(&s, &o)| !s || o == 1), "instance {k}: a solid voxel is missing");
+        assert!(row.iter().filter(|&&o| o == 1).count() >= solid.iter().filter(|&&s| s).count());
+    }
+}
+
+#[test]
+fn check_models_json_is_complete_and_finite() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = synth_set(dir.path(), 6);
+    let json = dir.path().join("figures.json");
+    let run = msos_bin().arg("check-models").arg(&root).args(["--split", "val", "--models"]).arg(shipped_models_dir()).arg("--json").arg(&json).output().unwrap();
+    assert_eq!(run.status.code(), Some(0), "{}", text(&run));
+    let figures: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    let figures = figures.as_object().unwrap();
+    let counts = ["frames", "gt_instances", "detections", "large_gt_instances", "evaluated_instances", "empty_shapes"];
+    let fractions = [
+        "detector_recall_at_iou50",
+        "detector_recall_at_iou50_large",
+        "detector_precision_at_iou50",
+        "detector_mean_best_mask_iou",
+        "voxel_iou_mean",
+        "normal_consistency_cubified_mean",
+        "normal_consistency_refined_mean",
+    ];
+    let positive = ["chamfer_cubified_mean", "chamfer_refined_mean", "nocs_error_mean"];
+    let spreads = ["depth_rel_error", "radius_rel_error", "lifted_radius_rel_error"];
+    let mut expected: Vec<&str> = [&counts[..], &fractions, &positive, &spreads].concat();
+    expected.sort_unstable();
+    let mut keys: Vec<&str> = figures.keys().map(String::as_str).collect();
+    keys.sort_unstable();
+    assert_eq!(keys, expected, "the JSON's fields");
+    assert_eq!(figures["frames"].as_u64(), Some(2));
+    for key in counts {
+        assert!(figures[key].as_u64().is_some(), "{key}: {}", figures[key]);
+    }
+    assert!(figures["gt_instances"].as_u64() >= Some(4) && figures["evaluated_instances"].as_u64() >= Some(4), "{figures:?}");
+    for key in fractions {
+        let value = figures[key].as_f64().unwrap_or(f64::NAN);
+        assert!((0.0..=1.0).contains(&value), "{key}: {}", figures[key]);
+    }
+    for key in positive {
+        let value = figures[key].as_f64().unwrap_or(f64::NAN);
+        assert!(value.is_finite() && value > 0.0, "{key}: {}", figures[key]);
+    }
+    for key in spreads {
+        let spread = figures[key].as_object().unwrap_or_else(|| panic!("{key}: {}", figures[key]));
+        assert!(!spread.is_empty());
+        for (name, value) in spread {
+            let value = value.as_f64().unwrap_or(f64::NAN);
+            assert!(value.is_finite() && value >= 0.0, "{key}.{name}: {value}");
+        }
+    }
+}

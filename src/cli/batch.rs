@@ -1,43 +1,14 @@
 //! `msos batch`: `msos predict` over a split of a NOCS-layout data set (CAMERA25, REAL275,
-//! `msos synth` output), frames in parallel with the models loaded once, writing the same
-//! per-image outputs plus one benchmark record per frame, gathered into `results.jsonl` for
-//! `msos eval`.
-//!
-//! Resume and shards compose through the per-frame record files: a frame is complete when its
-//! record exists (it is written last, in the same all-or-nothing set as the frame's outputs),
-//! and `results.jsonl` is rebuilt from all records in the folder at the end of every run.
+//! `msos synth` output). The command line, the progress bar and the printed summary; the run
+//! itself (frames, records, `results.jsonl`, resume and shards) is [`crate::pipeline::batch::run`].
 
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::time::Instant;
 
-use anyhow::{bail, Context};
-use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
-
-use super::predict::{read_file_detections, DepthArg, NocsArg};
+use super::predict::{DepthArg, NocsArg};
 use super::progress::progress_bar;
 use super::ExitCode;
-use crate::dataset::frame::{read_frame, DepthChoice, Frame, GtChoice, ReadOptions};
-use crate::dataset::layout::{list_frames, DatasetKind, DatasetSpec, FrameId};
-use crate::dataset::writer::read_obj_model;
-use crate::eval::depth::DepthMetricsConfig;
-use crate::eval::record::parse_line;
-use crate::geometry::shape::ShapeMetricsConfig;
-use crate::geometry::TriMesh;
-use crate::io::atomic::{write_all_atomic, write_atomic};
-use crate::io::prediction::prediction_json;
-use crate::pipeline::batch::{
-    depth_points_from_map, eval_record, frame_depth_map, frame_nocs_map, frame_seed, gt_detections, match_detections, object_metrics,
-    GtMatching, ObjectMetricsConfig,
-};
-use crate::pipeline::detector::{Detection, DetectorConfig};
-use crate::pipeline::models::default_models_dir;
-use crate::pipeline::models::detector::DetectorModel;
-use crate::pipeline::predict::rgbod::mark_missing_depth_points;
-use crate::pipeline::predict::outputs::{output_files, prediction_record, OutputNames, RunInfo};
-use crate::pipeline::predict::{predict_image, DepthSource, Networks, NocsSource, PredictConfig, PredictModes, ShippedNetworks};
-use crate::pipeline::runtime::{Runtime, RuntimeConfig};
+use crate::pipeline::batch::run::{run_batch, BatchConfig, BatchLayout, BatchOutputs, BatchRequest, BatchSummary, FrameOutcome};
+use crate::pipeline::runtime::RuntimeConfig;
 
 /// Run msos predict over a split of a NOCS-layout data set and write benchmark records.
 ///
@@ -157,8 +128,7 @@ pub struct BatchArgs {
 }
 
 /// `--layout`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum LayoutArg {
     Synth,
     Camera25,
@@ -173,509 +143,74 @@ pub enum OutputsArg {
     None,
 }
 
-/// `--detections`, parsed.
-#[derive(Debug, Clone, PartialEq, Eq)]
-enum DetectionsSource {
-    Gt,
-    Model,
-    Dir(PathBuf),
-}
-
-impl DetectionsSource {
-    fn parse(text: &str) -> anyhow::Result<Self> {
-        match text {
-            "gt" => Ok(Self::Gt),
-            "model" => Ok(Self::Model),
-            _ => {
-                let dir = PathBuf::from(text);
-                if !dir.is_dir() {
-                    bail!("--detections {text}: not `gt`, `model` or a folder of per-frame detection files");
-                }
-                Ok(Self::Dir(dir))
-            }
-        }
-    }
-
-    fn describe(&self) -> String {
-        match self {
-            Self::Gt => "gt".to_owned(),
-            Self::Model => "model".to_owned(),
-            Self::Dir(dir) => dir.display().to_string(),
+impl From<LayoutArg> for BatchLayout {
+    fn from(arg: LayoutArg) -> Self {
+        match arg {
+            LayoutArg::Synth => Self::Synth,
+            LayoutArg::Camera25 => Self::Camera25,
+            LayoutArg::Real275 => Self::Real275,
         }
     }
 }
 
-/// The settings that decide a run's records: stored as DIR/batch.json, and a later run into
-/// DIR (resume, other shards) must match them, so results.jsonl never mixes two kinds of run.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct Manifest {
-    schema: String,
-    root: String,
-    layout: LayoutArg,
-    split: String,
-    detections: String,
-    depth: String,
-    nocs: String,
-    rgb_od: bool,
-    refine: bool,
-    seed: u64,
-    shape_samples: usize,
-    models: String,
-}
-
-const MANIFEST_SCHEMA: &str = "msos.batch/1";
-
-/// `--shard i/n`.
-fn parse_shard(text: &str) -> anyhow::Result<(usize, usize)> {
-    let parsed = text.split_once('/').and_then(|(i, n)| Some((i.trim().parse::<usize>().ok()?, n.trim().parse::<usize>().ok()?)));
-    match parsed {
-        Some((i, n)) if n >= 1 && i < n => Ok((i, n)),
-        _ => bail!("--shard {text}: expected i/n with 0 ≤ i < n, e.g. 0/4"),
+impl From<OutputsArg> for BatchOutputs {
+    fn from(arg: OutputsArg) -> Self {
+        match arg {
+            OutputsArg::All => Self::All,
+            OutputsArg::Json => Self::Json,
+            OutputsArg::None => Self::None,
+        }
     }
 }
 
-fn detect_layout(root: &Path, split: &str) -> anyhow::Result<LayoutArg> {
-    if root.join("intrinsics.json").is_file() && root.join(split).is_dir() {
-        return Ok(LayoutArg::Synth);
+/// The raw settings of the command line, for [`BatchConfig::new`] to check.
+fn request(args: BatchArgs) -> BatchRequest {
+    BatchRequest {
+        root: args.root,
+        split: args.split,
+        out: args.out,
+        layout: args.layout.map(BatchLayout::from),
+        detections: args.detections,
+        observed_depth: args.depth == DepthArg::Observed,
+        gt_nocs: args.nocs == NocsArg::Gt,
+        rgb_od: args.rgb_od,
+        outputs: args.outputs.into(),
+        shard: args.shard,
+        resume: args.resume,
+        limit: args.limit,
+        seed: args.seed,
+        shape_samples: args.shape_samples,
+        refine: !args.no_refine,
+        models: args.models,
+        runtime: RuntimeConfig { library_path: args.ort_lib, threads: None },
     }
-    if root.join("CAMERA").join(split).is_dir() {
-        return Ok(LayoutArg::Camera25);
-    }
-    if root.join("Real").join(split).is_dir() {
-        return Ok(LayoutArg::Real275);
-    }
-    bail!(
-        "cannot tell the layout of {root}: none of {synth} (with intrinsics.json), {camera}, {real} is a folder; \
-         give --layout and check --split",
-        root = root.display(),
-        synth = root.join(split).display(),
-        camera = root.join("CAMERA").join(split).display(),
-        real = root.join("Real").join(split).display(),
-    )
-}
-
-fn dataset_spec(layout: LayoutArg, root: &Path, split: &str) -> anyhow::Result<DatasetSpec> {
-    Ok(match layout {
-        LayoutArg::Synth => DatasetSpec::synth(root, split).with_context(|| format!("data set {}", root.display()))?,
-        LayoutArg::Camera25 => DatasetSpec::camera25(root, split),
-        LayoutArg::Real275 => DatasetSpec::real275(root, split),
-    })
-}
-
-/// Everything the frames share (read-only, so the frames can run in parallel).
-struct Shared<'a> {
-    root: &'a Path,
-    split: &'a str,
-    spec: DatasetSpec,
-    out: &'a Path,
-    detections: DetectionsSource,
-    depth: DepthArg,
-    nocs: NocsArg,
-    rgb_od: bool,
-    outputs: OutputsArg,
-    networks: ShippedNetworks,
-    detector: Option<DetectorModel>,
-    config: PredictConfig,
-    seed: u64,
-    shape_samples: usize,
-}
-
-/// What one frame came to.
-enum FrameOutcome {
-    Done { objects: usize, ok: usize },
-    Skipped,
-    Failed(String),
-}
-
-fn frames_dir(out: &Path, id: &FrameId) -> PathBuf {
-    out.join("frames").join(&id.scene)
-}
-
-fn record_path(out: &Path, id: &FrameId) -> PathBuf {
-    out.join("records").join(&id.scene).join(format!("{}.json", id.frame))
 }
 
 pub fn run(args: BatchArgs) -> anyhow::Result<ExitCode> {
-    let layout = match args.layout {
-        Some(layout) => layout,
-        None => detect_layout(&args.root, &args.split)?,
-    };
-    let spec = dataset_spec(layout, &args.root, &args.split)?;
-    let detections = DetectionsSource::parse(&args.detections)?;
-    let shard = args.shard.as_deref().map(parse_shard).transpose()?;
-    let mut frames = list_frames(&spec).with_context(|| format!("listing the frames of split {}", args.split))?;
-    if let Some(limit) = args.limit {
-        frames.truncate(limit);
-    }
-    let (shard_index, shard_count) = shard.unwrap_or((0, 1));
-    let mine: Vec<FrameId> = frames.iter().enumerate().filter(|(k, _)| k % shard_count == shard_index).map(|(_, id)| id.clone()).collect();
-
-    let models_dir = args.models.clone().unwrap_or_else(default_models_dir);
-    let manifest = Manifest {
-        schema: MANIFEST_SCHEMA.to_owned(),
-        root: args.root.display().to_string(),
-        layout,
-        split: args.split.clone(),
-        detections: detections.describe(),
-        depth: match args.depth {
-            DepthArg::Rendered => "rendered",
-            DepthArg::Observed => "observed",
+    let config = BatchConfig::new(request(args))?;
+    let progress = progress_bar(config.shard_frames().len() as u64, "frames");
+    let summary = run_batch(&config, &|id, outcome| {
+        if let FrameOutcome::Failed(message) = outcome {
+            progress.suspend(|| eprintln!("frame {id} failed: {message}"));
         }
-        .to_owned(),
-        nocs: match args.nocs {
-            NocsArg::Model => "model",
-            NocsArg::Gt => "gt",
-        }
-        .to_owned(),
-        rgb_od: args.rgb_od,
-        refine: !args.no_refine,
-        seed: args.seed,
-        shape_samples: args.shape_samples,
-        models: models_dir.display().to_string(),
-    };
-    prepare_out_dir(&args.out, &manifest)?;
-
-    let runtime = Runtime::global(&RuntimeConfig { library_path: args.ort_lib.clone(), threads: None })?;
-    let networks = ShippedNetworks::load(runtime, &models_dir, !args.no_refine)?;
-    let detector = match detections {
-        DetectionsSource::Model => Some(DetectorModel::load(runtime, &models_dir.join("detector.onnx"))?),
-        _ => None,
-    };
-    let config = PredictConfig { refine_mesh: !args.no_refine, ..PredictConfig::new(networks.crop_size(), args.seed) };
-    let context = Shared {
-        root: &args.root,
-        split: &args.split,
-        spec,
-        out: &args.out,
-        detections,
-        depth: args.depth,
-        nocs: args.nocs,
-        rgb_od: args.rgb_od,
-        outputs: args.outputs,
-        networks,
-        detector,
-        config,
-        seed: args.seed,
-        shape_samples: args.shape_samples,
-    };
-
-    let start = Instant::now();
-    let progress = progress_bar(mine.len() as u64, "frames");
-    let failed_count = AtomicUsize::new(0);
-    let outcomes: Vec<FrameOutcome> = mine
-        .par_iter()
-        .map(|id| {
-            let outcome = if args.resume && record_path(context.out, id).is_file() {
-                FrameOutcome::Skipped
-            } else {
-                match run_frame(&context, id) {
-                    Ok((objects, ok)) => FrameOutcome::Done { objects, ok },
-                    Err(err) => {
-                        failed_count.fetch_add(1, Ordering::Relaxed);
-                        let message = format!("{err:#}");
-                        progress.suspend(|| eprintln!("frame {id} failed: {message}"));
-                        FrameOutcome::Failed(message)
-                    }
-                }
-            };
-            progress.inc(1);
-            outcome
-        })
-        .collect();
+        progress.inc(1);
+    });
     progress.finish_and_clear();
-    let seconds = start.elapsed().as_secs_f64();
-
-    let records = gather_results(&args.out, &frames_for_results(&context.spec, &frames))?;
-    let summary = Summary::new(&mine, &outcomes, seconds, records, shard);
-    let name = match shard {
-        Some((i, n)) => format!("summary_shard{i}of{n}.json"),
-        None => "summary.json".to_owned(),
-    };
-    let path = args.out.join(name);
-    write_atomic(&path, (serde_json::to_string_pretty(&summary)? + "\n").as_bytes()).with_context(|| format!("cannot write {}", path.display()))?;
-    summary.print(&args.out, shard);
-    Ok(if failed_count.load(Ordering::Relaxed) > 0 { ExitCode::PartialFailure } else { ExitCode::Success })
+    let summary = summary?;
+    print_summary(&summary, &config.out);
+    Ok(if summary.failed > 0 { ExitCode::PartialFailure } else { ExitCode::Success })
 }
 
-/// The frames whose records make results.jsonl: the whole split (not only this run's limit or
-/// shard: records of earlier runs with the same settings count too), in the split's order.
-fn frames_for_results(spec: &DatasetSpec, limited: &[FrameId]) -> Vec<FrameId> {
-    list_frames(spec).unwrap_or_else(|_| limited.to_vec())
-}
-
-/// Creates DIR, checks it is writable, and writes or checks batch.json.
-fn prepare_out_dir(out: &Path, manifest: &Manifest) -> anyhow::Result<()> {
-    std::fs::create_dir_all(out).with_context(|| format!("cannot create the output folder {}", out.display()))?;
-    let path = out.join("batch.json");
-    if path.is_file() {
-        let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
-        let existing: Manifest = serde_json::from_str(&text)
-            .with_context(|| format!("{} is not the settings file of a batch run; choose another --out", path.display()))?;
-        if existing != *manifest {
-            let ours = serde_json::to_value(manifest)?;
-            let theirs = serde_json::to_value(&existing)?;
-            let differ: Vec<String> = ours
-                .as_object()
-                .into_iter()
-                .flatten()
-                .filter(|(k, v)| theirs.get(k.as_str()) != Some(v))
-                .map(|(k, v)| format!("{k}: {v} here, {} there", theirs.get(k.as_str()).map_or("missing".to_owned(), |t| t.to_string())))
-                .collect();
-            bail!(
-                "{} holds a batch run with other settings ({}); its records would mix with this run's. Choose another --out",
-                out.display(),
-                differ.join("; ")
-            );
-        }
-    } else {
-        let json = serde_json::to_string_pretty(manifest)? + "\n";
-        write_atomic(&path, json.as_bytes()).with_context(|| format!("the output folder {} is not writable", out.display()))?;
+fn print_summary(summary: &BatchSummary, out: &Path) {
+    let shard = summary.shard.map_or(String::new(), |[i, n]| format!(" (shard {i}/{n})"));
+    println!(
+        "batch{shard}: {} frames: {} done, {} skipped (already complete), {} failed; {} objects, {} with a pose",
+        summary.frames, summary.done, summary.skipped, summary.failed, summary.objects, summary.objects_ok
+    );
+    println!("  {:.1} s, {:.2} images/s", summary.seconds, summary.images_per_s);
+    for failed in &summary.failed_frames {
+        println!("  failed {}: {}", failed.frame, failed.error);
     }
-    Ok(())
-}
-
-/// One frame, start to end; returns (objects, objects with a pose).
-fn run_frame(cx: &Shared<'_>, id: &FrameId) -> anyhow::Result<(usize, usize)> {
-    let paths = cx.spec.frame_paths(id);
-    let need_depth = cx.depth == DepthArg::Observed || cx.rgb_od;
-    let have_depth = paths.depth.is_file() || paths.composed_depth.as_ref().is_some_and(|p| p.is_file());
-    let options = ReadOptions {
-        coord: cx.nocs == NocsArg::Gt,
-        // Depth is read when a mode needs it (then missing is an error) or for the depth metrics.
-        depth: if need_depth || have_depth { DepthChoice::PreferComposed } else { DepthChoice::Skip },
-        gt: GtChoice::Required,
-    };
-    let frame = read_frame(&cx.spec, id, &options).context("reading the frame")?;
-    let size = frame.size();
-
-    let (detections, matching, source) = match &cx.detections {
-        DetectionsSource::Gt => (gt_detections(&frame), GtMatching::ByIndex, "gt".to_owned()),
-        DetectionsSource::Model => {
-            let detector = cx.detector.as_ref().context("the detector is not loaded")?;
-            let found = detector.detect(frame.color.as_raw(), size.width, size.height, &DetectorConfig::default()).context("running the detector")?;
-            (found, GtMatching::ByMaskIou { min_iou: 0.5 }, "detector".to_owned())
-        }
-        DetectionsSource::Dir(dir) => {
-            let path = detections_file(dir, id)?;
-            let (found, _) = read_file_detections(&path, size)?;
-            (found, GtMatching::ByMaskIou { min_iou: 0.5 }, path.display().to_string())
-        }
-    };
-
-    let depth_map = frame_depth_map(&frame);
-    let depth_path = frame.depth.as_ref().map(|d| if d.composed { paths.composed_depth.clone().unwrap_or_default() } else { paths.depth.clone() });
-    let nocs_map = match cx.nocs {
-        NocsArg::Gt => Some(frame_nocs_map(&frame).context("the frame has no coord image")?),
-        NocsArg::Model => None,
-    };
-    let depth_points = if cx.rgb_od {
-        let depth = depth_map.as_ref().context("--rgb-od needs the frame's depth")?;
-        depth_points_from_map(&detections, depth)?
-    } else {
-        Vec::new()
-    };
-    let modes = PredictModes {
-        depth: match cx.depth {
-            DepthArg::Observed => DepthSource::Observed(depth_map.as_ref().context("--depth observed needs the frame's depth")?),
-            DepthArg::Rendered => DepthSource::Rendered,
-        },
-        nocs: nocs_map.as_ref().map_or(NocsSource::Model, NocsSource::Gt),
-    };
-    let networks: &dyn Networks = &cx.networks;
-    let mut prediction = predict_image(networks, &frame.color, &frame.intrinsics, &detections, &depth_points, &modes, &cx.config)?;
-    if cx.rgb_od {
-        let missing: Vec<Option<String>> =
-            depth_points.iter().map(|p| p.is_none().then(|| "no pixel of its mask has a reading in the frame's depth".to_owned())).collect();
-        mark_missing_depth_points(&mut prediction.objects, &missing);
-    }
-
-    let matches = match_detections(&detections, &frame, matching);
-    let gt_meshes = if cx.shape_samples > 0 { gt_meshes(cx, &frame) } else { Vec::new() };
-    let image_id = id.to_string();
-    let metrics_config = ObjectMetricsConfig {
-        shape: ShapeMetricsConfig { samples: cx.shape_samples },
-        depth: DepthMetricsConfig::default(),
-        raster: cx.config.raster,
-        seed: frame_seed(cx.seed, &image_id),
-    };
-    let metrics = object_metrics(&prediction, &frame, &matches, &gt_meshes, &metrics_config);
-    let record = eval_record(&frame, &prediction, &metrics)?;
-    let line = record.to_json_line()? + "\n";
-
-    let out_dir = frames_dir(cx.out, id);
-    let names = OutputNames { stem: id.frame.clone() };
-    let info = RunInfo {
-        image: paths.color.display().to_string(),
-        detections: source,
-        sparse_depth: cx.rgb_od.then(|| depth_path.as_ref().map(|p| p.display().to_string())).flatten(),
-        observed_depth: (cx.depth == DepthArg::Observed).then(|| depth_path.as_ref().map(|p| p.display().to_string())).flatten(),
-        gt_nocs: (cx.nocs == NocsArg::Gt).then(|| paths.coord.display().to_string()),
-        seed: cx.seed,
-        timings_ms: Default::default(),
-    };
-    let mut files = match cx.outputs {
-        OutputsArg::All => {
-            let masks: Vec<&[bool]> = detections.iter().map(|d: &Detection| d.mask.as_slice()).collect();
-            output_files(&prediction, &frame.color, &masks, &names, &out_dir, &info, &cx.config.raster)?
-        }
-        OutputsArg::Json => {
-            let json = prediction_json(&prediction_record(&prediction, &names, &info))?;
-            vec![(out_dir.join(names.json()), json.into_bytes())]
-        }
-        OutputsArg::None => Vec::new(),
-    };
-    let record_file = record_path(cx.out, id);
-    files.push((record_file.clone(), line.into_bytes()));
-    for dir in files.iter().filter_map(|(p, _)| p.parent()) {
-        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    }
-    write_all_atomic(&files).context("writing the frame's outputs (none were written)")?;
-    let ok = prediction.objects.iter().filter(|o| o.is_ok()).count();
-    Ok((prediction.objects.len(), ok))
-}
-
-/// The detections file of a frame in a `--detections DIR`.
-fn detections_file(dir: &Path, id: &FrameId) -> anyhow::Result<PathBuf> {
-    let nested = dir.join(&id.scene).join(format!("{}.json", id.frame));
-    let flat = dir.join(format!("{}_{}.json", id.scene, id.frame));
-    [&nested, &flat]
-        .into_iter()
-        .find(|p| p.is_file())
-        .cloned()
-        .with_context(|| format!("no detections file for frame {id}: neither {} nor {}", nested.display(), flat.display()))
-}
-
-/// The GT meshes (NOCS object frame) of the frame's instances, where the layout has them in a
-/// form msos reads (synth); `None` elsewhere.
-fn gt_meshes(cx: &Shared<'_>, frame: &Frame) -> Vec<Option<TriMesh>> {
-    frame
-        .instances
-        .iter()
-        .map(|instance| match cx.spec.kind {
-            DatasetKind::Synth => read_obj_model(cx.root, cx.split, &instance.model).ok(),
-            // CAMERA25's meshes need their z flipped and REAL275's are metric; not read yet.
-            DatasetKind::Camera25 | DatasetKind::Real275 => None,
-        })
-        .collect()
-}
-
-/// Rewrites DIR/results.jsonl from the record files of `frames` (in that order), each checked
-/// by the evaluation's own parser; returns the number of records.
-fn gather_results(out: &Path, frames: &[FrameId]) -> anyhow::Result<usize> {
-    let mut text = String::new();
-    let mut count = 0;
-    for id in frames {
-        let path = record_path(out, id);
-        if !path.is_file() {
-            continue;
-        }
-        let line = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
-        let line = line.trim();
-        parse_line(line, &path, 1).with_context(|| format!("{} is not a valid record; delete it and run the frame again", path.display()))?;
-        text.push_str(line);
-        text.push('\n');
-        count += 1;
-    }
-    let path = out.join("results.jsonl");
-    write_atomic(&path, text.as_bytes()).with_context(|| format!("cannot write {}", path.display()))?;
-    Ok(count)
-}
-
-#[derive(Debug, Serialize)]
-struct FailedFrame {
-    frame: String,
-    error: String,
-}
-
-/// DIR/summary.json.
-#[derive(Debug, Serialize)]
-struct Summary {
-    /// `[i, n]` with --shard.
-    shard: Option<[usize; 2]>,
-    frames: usize,
-    done: usize,
-    skipped: usize,
-    failed: usize,
-    objects: usize,
-    objects_ok: usize,
-    failed_frames: Vec<FailedFrame>,
-    seconds: f64,
-    /// Frames run (not skipped) per second of wall time, after the models were loaded.
-    images_per_s: f64,
-    /// Records in results.jsonl after this run.
-    records: usize,
-}
-
-impl Summary {
-    fn new(frames: &[FrameId], outcomes: &[FrameOutcome], seconds: f64, records: usize, shard: Option<(usize, usize)>) -> Self {
-        let mut summary = Summary {
-            shard: shard.map(|(i, n)| [i, n]),
-            frames: frames.len(),
-            done: 0,
-            skipped: 0,
-            failed: 0,
-            objects: 0,
-            objects_ok: 0,
-            failed_frames: Vec::new(),
-            seconds,
-            images_per_s: 0.0,
-            records,
-        };
-        for (id, outcome) in frames.iter().zip(outcomes) {
-            match outcome {
-                FrameOutcome::Done { objects, ok } => {
-                    summary.done += 1;
-                    summary.objects += objects;
-                    summary.objects_ok += ok;
-                }
-                FrameOutcome::Skipped => summary.skipped += 1,
-                FrameOutcome::Failed(error) => {
-                    summary.failed += 1;
-                    summary.failed_frames.push(FailedFrame { frame: id.to_string(), error: error.clone() });
-                }
-            }
-        }
-        let run = summary.done + summary.failed;
-        summary.images_per_s = if seconds > 0.0 { run as f64 / seconds } else { 0.0 };
-        summary
-    }
-
-    fn print(&self, out: &Path, shard: Option<(usize, usize)>) {
-        let shard = shard.map_or(String::new(), |(i, n)| format!(" (shard {i}/{n})"));
-        println!(
-            "batch{shard}: {} frames: {} done, {} skipped (already complete), {} failed; {} objects, {} with a pose",
-            self.frames, self.done, self.skipped, self.failed, self.objects, self.objects_ok
-        );
-        println!("  {:.1} s, {:.2} images/s", self.seconds, self.images_per_s);
-        for failed in &self.failed_frames {
-            println!("  failed {}: {}", failed.frame, failed.error);
-        }
-        let results = out.join("results.jsonl");
-        println!("wrote {} ({} records); evaluate with: msos eval {}", results.display(), self.records, results.display());
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn shards_parse_and_bad_ones_are_explained() {
-        assert_eq!(parse_shard("0/1").unwrap(), (0, 1));
-        assert_eq!(parse_shard("3/4").unwrap(), (3, 4));
-        for bad in ["4/4", "1", "a/b", "0/0", "-1/2"] {
-            assert!(parse_shard(bad).unwrap_err().to_string().contains("0 ≤ i < n"), "{bad}");
-        }
-    }
-
-    #[test]
-    fn detections_source_parses_words_and_folders() {
-        assert_eq!(DetectionsSource::parse("gt").unwrap(), DetectionsSource::Gt);
-        assert_eq!(DetectionsSource::parse("model").unwrap(), DetectionsSource::Model);
-        let dir = tempfile::tempdir().unwrap();
-        let text = dir.path().display().to_string();
-        assert_eq!(DetectionsSource::parse(&text).unwrap(), DetectionsSource::Dir(dir.path().to_path_buf()));
-        assert!(DetectionsSource::parse("no/such/dir").unwrap_err().to_string().contains("not `gt`, `model` or a folder"));
-    }
+    let results = out.join("results.jsonl");
+    println!("wrote {} ({} records); evaluate with: msos eval {}", results.display(), summary.records, results.display());
 }

@@ -11,19 +11,17 @@ use crate::dataset::layout::{list_frames, DatasetSpec};
 use crate::dataset::writer::read_obj_model;
 use crate::eval::networks::{mask_iou, nocs_error, relative_error, spread, voxel_iou, Spread};
 use crate::io::atomic::write_atomic;
+use crate::pipeline::batch::instance_mask;
 use crate::pipeline::crop::CropConfig;
 use crate::pipeline::detector::DetectorConfig;
-use crate::pipeline::models::detector::DetectorModel;
-use crate::pipeline::models::msos::MsosModel;
-use crate::pipeline::models::nocs::NocsModel;
-use crate::pipeline::models::refine::RefineModel;
 use crate::pipeline::predict::lift::{lift_mesh, LiftConfig};
 use crate::pipeline::predict::shape::{mesh_from_voxel_logits, ShapeConfig};
 use crate::pipeline::refine::CropProjection;
 use crate::geometry::shape::{shape_metrics, ShapeMetricsConfig};
 use rand::SeedableRng;
 use crate::pipeline::models::default_models_dir;
-use crate::pipeline::runtime::{Runtime, RuntimeConfig};
+use crate::pipeline::predict::{LoadedModels, ModelsRequest};
+use crate::pipeline::runtime::RuntimeConfig;
 use crate::pipeline::targets::{depth_from_z_noce, mesh_in_view, radius_from_r_norm};
 use crate::pipeline::training::{instance_sample, SampleConfig};
 
@@ -90,15 +88,13 @@ struct Figures {
 }
 
 pub fn run(args: CheckModelsArgs) -> anyhow::Result<super::ExitCode> {
-    let runtime = Runtime::global(&RuntimeConfig { library_path: args.ort_lib.clone(), threads: None })?;
     let dir = args.models.clone().unwrap_or_else(default_models_dir);
-    let msos = MsosModel::load(runtime, &dir.join("msos.onnx"))?;
-    let nocs = NocsModel::load(runtime, &dir.join("nocs.onnx"))?;
-    let detector = DetectorModel::load(runtime, &dir.join("detector.onnx"))?;
-    let refine = RefineModel::load(runtime, &dir.join("refine.onnx"))?;
-    if msos.crop_size() != nocs.crop_size() {
-        bail!("msos.onnx takes {} px crops but nocs.onnx takes {} px", msos.crop_size(), nocs.crop_size());
-    }
+    let runtime = RuntimeConfig { library_path: args.ort_lib.clone(), threads: None };
+    // The networks (crop sizes and voxel grids checked against each other), refine and detector.
+    let models = LoadedModels::load(&ModelsRequest { runtime: &runtime, dir: &dir, refine: true, detector: true })?;
+    let (msos, nocs) = (&models.networks.msos, &models.networks.nocs);
+    let refine = models.networks.refine.as_ref().context("refine.onnx is not loaded")?;
+    let detector = models.detector.as_ref().context("detector.onnx is not loaded")?;
     let spec = DatasetSpec::synth(&args.dataset, &args.split).with_context(|| format!("data set {}", args.dataset.display()))?;
     let mut frames = list_frames(&spec)?;
     if let Some(limit) = args.limit {
@@ -123,8 +119,7 @@ pub fn run(args: CheckModelsArgs) -> anyhow::Result<super::ExitCode> {
         let (w, h) = (frame.color.width(), frame.color.height());
         let detections = detector.detect(frame.color.as_raw(), w, h, &DetectorConfig::default())?;
         figures.detections += detections.len();
-        let ids = frame.mask.as_raw();
-        let gt_masks: Vec<Vec<bool>> = frame.instances.iter().map(|i| ids.iter().map(|&m| m == i.instance_id).collect()).collect();
+        let gt_masks: Vec<Vec<bool>> = frame.instances.iter().map(|i| instance_mask(&frame, i.instance_id)).collect();
         for (instance, gt_mask) in frame.instances.iter().zip(&gt_masks) {
             figures.gt_instances += 1;
             let best = detections

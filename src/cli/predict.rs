@@ -11,21 +11,19 @@ use anyhow::{bail, Context};
 use super::ExitCode;
 use crate::geometry::{ImageSize, Intrinsics};
 use crate::io::atomic::write_all_atomic;
-use crate::io::detections::{read_detections, CategoryIds, DetectionInput, DetectionOptions, DetectionsRead};
+use crate::io::detections::{CategoryIds, DetectionOptions, DetectionsRead};
 use crate::io::intrinsics::resolve_intrinsics;
 use crate::io::photo::read_photo;
 use crate::io::sparse_depth::{read_sparse_depth, SparseDepth, SparseDepthPoint};
-use crate::pipeline::detector::{Detection, DetectorConfig};
+use crate::pipeline::detector::{read_file_detections, Detection, DetectorConfig};
 use crate::pipeline::models::default_models_dir;
-use crate::pipeline::models::detector::DetectorModel;
 use crate::pipeline::predict::outputs::{output_files, OutputNames, RunInfo};
 use crate::pipeline::predict::rgbod::{assign_depth_points, depth_point_from_map, mark_missing_depth_points, DepthPoint};
 use crate::io::png::{read_depth_png, read_rgb_png};
 use crate::pipeline::predict::{
-    predict_image, DepthMap, DepthSource, ImagePrediction, Networks, NocsMap, NocsSource, ObjectStatus, PredictConfig, PredictModes, RgbOdOutcome,
-    ShippedNetworks,
+    predict_image, DepthMap, ImagePrediction, LoadedModels, ModelsRequest, NocsMap, ObjectStatus, PredictModes, RgbOdOutcome,
 };
-use crate::pipeline::runtime::{Runtime, RuntimeConfig};
+use crate::pipeline::runtime::RuntimeConfig;
 
 /// Estimate the metric mesh, 6D pose and size of every object in one RGB image.
 ///
@@ -241,14 +239,6 @@ pub(super) fn read_mode_maps(
     Ok((depth_map, nocs_map))
 }
 
-/// The modes over the maps [`read_mode_maps`] read.
-pub(super) fn modes_of<'a>(depth: Option<&'a DepthMap>, nocs: Option<&'a NocsMap>) -> PredictModes<'a> {
-    PredictModes {
-        depth: depth.map_or(DepthSource::Rendered, DepthSource::Observed),
-        nocs: nocs.map_or(NocsSource::Model, NocsSource::Gt),
-    }
-}
-
 fn ms_since(start: Instant) -> f64 {
     start.elapsed().as_secs_f64() * 1e3
 }
@@ -302,16 +292,18 @@ pub fn run(args: PredictArgs) -> anyhow::Result<ExitCode> {
     check_no_clobber(&planned, &input_files)?;
     let read_ms = ms_since(total);
 
-    let runtime = Runtime::global(&RuntimeConfig { library_path: args.ort_lib.clone(), threads: None })?;
     let models_dir = args.models.clone().unwrap_or_else(default_models_dir);
-    let networks = ShippedNetworks::load(runtime, &models_dir, !args.no_refine)?;
+    let models = LoadedModels::load(&ModelsRequest {
+        runtime: &RuntimeConfig { library_path: args.ort_lib.clone(), threads: None },
+        dir: &models_dir,
+        refine: !args.no_refine,
+        detector: file_detections.is_none(),
+    })?;
     let start = Instant::now();
-    let (detections, detections_source) = match file_detections {
-        Some(detections) => (detections, args.detections.as_ref().map(|p| p.display().to_string()).unwrap_or_default()),
-        None => {
-            let detector = DetectorModel::load(runtime, &models_dir.join("detector.onnx"))?;
-            (detector.detect(photo.as_raw(), size.width, size.height, &DetectorConfig::default())?, "detector".to_owned())
-        }
+    let (detections, detections_source) = match (file_detections, &models.detector) {
+        (Some(detections), _) => (detections, args.detections.as_ref().map(|p| p.display().to_string()).unwrap_or_default()),
+        (None, Some(detector)) => (detector.detect(photo.as_raw(), size.width, size.height, &DetectorConfig::default())?, "detector".to_owned()),
+        (None, None) => bail!("the detector is not loaded"),
     };
     let detect_ms = ms_since(start);
     let (depth_points, missing_points) = match (early_points, &sparse) {
@@ -320,9 +312,9 @@ pub fn run(args: PredictArgs) -> anyhow::Result<ExitCode> {
         (None, None) => (Vec::new(), Vec::new()),
     };
 
-    let config = PredictConfig { refine_mesh: !args.no_refine, ..PredictConfig::new(networks.crop_size(), args.seed) };
-    let modes = modes_of(depth_map.as_ref(), nocs_map.as_ref());
-    let mut prediction = predict_image(&networks, &photo, &intrinsics, &detections, &depth_points, &modes, &config)?;
+    let config = models.predict_config(args.seed);
+    let modes = PredictModes::from_maps(depth_map.as_ref(), nocs_map.as_ref());
+    let mut prediction = predict_image(&models.networks, &photo, &intrinsics, &detections, &depth_points, &modes, &config)?;
     mark_missing_depth_points(&mut prediction.objects, &missing_points);
 
     let info = RunInfo {
@@ -354,27 +346,9 @@ fn bind_intrinsics(spec: &str, size: ImageSize) -> anyhow::Result<Intrinsics> {
     Ok(intrinsics.with_size(size)?)
 }
 
-/// The detections of a file (any format of [`read_detections`], default options: NOCS class
-/// ids, one image per file), and the mask files they came from.
-pub(super) fn read_file_detections(path: &Path, size: ImageSize) -> anyhow::Result<(Vec<Detection>, Vec<PathBuf>)> {
-    let (detections, read) = read_file_detections_with(path, size, &DetectionOptions::default())?;
-    Ok((detections, read.detections.into_iter().map(|d| d.mask_path).collect()))
-}
-
-/// The detections of a file as the pipeline takes them, and what the reader found (format,
-/// image id, skipped detections of other COCO classes).
-pub(super) fn read_file_detections_with(path: &Path, size: ImageSize, options: &DetectionOptions) -> anyhow::Result<(Vec<Detection>, DetectionsRead)> {
-    let mut read = read_detections(path, size.width, size.height, options).context("reading the detections")?;
-    // The masks move into the detections; the record keeps the rest (format, ids, mask files).
-    let detections = read
-        .detections
-        .iter_mut()
-        .map(|input| {
-            let mask = std::mem::take(&mut input.mask);
-            Detection::from(DetectionInput { mask, ..input.clone() })
-        })
-        .collect();
-    Ok((detections, read))
+/// The detections of a file as the pipeline takes them, and what the reader found.
+fn read_file_detections_with(path: &Path, size: ImageSize, options: &DetectionOptions) -> anyhow::Result<(Vec<Detection>, DetectionsRead)> {
+    read_file_detections(path, size, options).context("reading the detections")
 }
 
 /// Says which image of a COCO file was read and which detections were skipped.

@@ -79,7 +79,11 @@ pub fn nocs_error(predicted: &[f32], ground_truth: &[f32], valid: &[bool], symme
     Some(best)
 }
 
-/// IoU of two boolean masks of equal length; `None` when they differ in length or both are empty.
+/// IoU of two boolean masks of equal length (row-major, the same image): the one mask IoU of
+/// msos (`msos check-models`' detector figures, `msos batch`'s pairing of detections with GT).
+/// `None` only when the lengths differ (masks of different images). An empty mask overlaps
+/// nothing, so its IoU is 0 — also against another empty mask, where 0/0 is undefined: an
+/// empty detection never matches anything.
 pub fn mask_iou(a: &[bool], b: &[bool]) -> Option<f64> {
     if a.len() != b.len() {
         return None;
@@ -89,7 +93,7 @@ pub fn mask_iou(a: &[bool], b: &[bool]) -> Option<f64> {
         inter += usize::from(x && y);
         union += usize::from(x || y);
     }
-    (union > 0).then(|| inter as f64 / union as f64)
+    Some(if union == 0 { 0.0 } else { inter as f64 / union as f64 })
 }
 
 #[cfg(test)]
@@ -110,6 +114,10 @@ mod tests {
         assert_eq!(voxel_iou(&[-1.0; 4], &[0; 4]), None);
         assert_eq!(mask_iou(&[true, true, false], &[true, false, false]), Some(0.5));
         assert_eq!(mask_iou(&[true], &[true, false]), None);
+        // Empty masks overlap nothing: IoU 0, also two empty ones.
+        assert_eq!(mask_iou(&[false, false], &[true, false]), Some(0.0));
+        assert_eq!(mask_iou(&[false, false], &[false, false]), Some(0.0));
+        assert_eq!(mask_iou(&[], &[]), Some(0.0));
     }
 
     #[test]

@@ -5,7 +5,10 @@
 //!
 //! Everything here is a plain function of a decoded [`Frame`] and an [`ImagePrediction`], so a
 //! batch run is the same code as `msos predict` plus these conversions, and each can be tested
-//! on a synthetic frame without models.
+//! on a synthetic frame without models. [`run`] is the run itself: frames in parallel, their
+//! records and outputs written, `results.jsonl` and the summary.
+
+pub mod run;
 
 use nalgebra::Similarity3;
 use rand::SeedableRng;
@@ -19,6 +22,7 @@ use super::PipelineError;
 use crate::dataset::gt::matrix_from_rows;
 use crate::dataset::Frame;
 use crate::eval::depth::{depth_metrics, DepthMetricsConfig};
+use crate::eval::networks::mask_iou;
 use crate::eval::record::{GroundTruth, ImageRecord, ObjectMetrics, Prediction};
 use crate::geometry::boxes::ObjectBox;
 use crate::geometry::raster::{RasterBuffer, RasterConfig};
@@ -79,19 +83,13 @@ pub fn match_detections(detections: &[Detection], frame: &Frame, matching: GtMat
     match matching {
         GtMatching::ByIndex => (0..detections.len()).map(|i| (i < frame.instances.len()).then_some(i)).collect(),
         GtMatching::ByMaskIou { min_iou } => {
-            let ids = frame.mask.as_raw();
+            let gt_masks: Vec<Vec<bool>> = frame.instances.iter().map(|instance| instance_mask(frame, instance.instance_id)).collect();
             detections
                 .iter()
                 .map(|d| {
                     let mut best: Option<(f64, usize)> = None;
-                    for (g, instance) in frame.instances.iter().enumerate().filter(|(_, i)| i.category == d.category) {
-                        let (mut both, mut either) = (0usize, 0usize);
-                        for (&m, &id) in d.mask.iter().zip(ids) {
-                            let gt = id == instance.instance_id;
-                            both += usize::from(m && gt);
-                            either += usize::from(m || gt);
-                        }
-                        let iou = if either == 0 { 0.0 } else { both as f64 / either as f64 };
+                    for (g, _) in frame.instances.iter().enumerate().filter(|(_, i)| i.category == d.category) {
+                        let iou = mask_iou(&d.mask, &gt_masks[g]).unwrap_or(0.0);
                         if iou >= min_iou && best.is_none_or(|(b, _)| iou > b) {
                             best = Some((iou, g));
                         }

@@ -62,6 +62,28 @@ impl From<crate::io::detections::DetectionInput> for Detection {
     }
 }
 
+/// The detections of a file as the pipeline takes them (any format of
+/// [`crate::io::detections::read_detections`]), and what the reader found (format, image id,
+/// skipped detections of other COCO classes, mask files). `msos predict --detections` and
+/// `msos batch --detections DIR` read files through this.
+pub fn read_file_detections(
+    path: &std::path::Path,
+    size: crate::geometry::ImageSize,
+    options: &crate::io::detections::DetectionOptions,
+) -> Result<(Vec<Detection>, crate::io::detections::DetectionsRead), crate::io::IoError> {
+    let mut read = crate::io::detections::read_detections(path, size.width, size.height, options)?;
+    // The masks move into the detections; the record keeps the rest (format, ids, mask files).
+    let detections = read
+        .detections
+        .iter_mut()
+        .map(|input| {
+            let mask = std::mem::take(&mut input.mask);
+            Detection::from(crate::io::detections::DetectionInput { mask, ..input.clone() })
+        })
+        .collect();
+    Ok((detections, read))
+}
+
 /// The detector input for an RGB image (row-major, 3 bytes a pixel), resized to `out_w × out_h`.
 pub fn detector_input(rgb: &[u8], width: u32, height: u32, out_w: usize, out_h: usize) -> Vec<f32> {
     let plane = out_w * out_h;

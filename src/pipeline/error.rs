@@ -28,6 +28,10 @@ pub enum PipelineError {
     /// points, network outputs), or an output that cannot be encoded.
     #[error("predict: {0}")]
     Predict(String),
+    /// `msos batch`: a data set, output folder or frame that cannot be read, written or run; the
+    /// message names the file or flag (and carries the cause's sources).
+    #[error("{0}")]
+    Batch(String),
 }
 
 impl PipelineError {

@@ -59,7 +59,8 @@ use super::models::msos::{MsosModel, MsosOutput};
 use super::models::nocs::NocsModel;
 use super::models::refine::RefineModel;
 use super::refine::CropProjection;
-use super::runtime::Runtime;
+use super::models::detector::DetectorModel;
+use super::runtime::{Runtime, RuntimeConfig};
 use super::targets::{depth_from_z_noce, focal_px, radius_from_r_norm};
 use super::PipelineError;
 use crate::dataset::Category;
@@ -119,6 +120,43 @@ impl ShippedNetworks {
             }
         }
         Ok(Self { msos, nocs, refine })
+    }
+}
+
+/// What a command needs loaded: ONNX Runtime (found by `runtime`) and, from the models folder
+/// `dir`, the shipped networks, with `refine.onnx` when `refine`, and `detector.onnx` when
+/// `detector`.
+#[derive(Debug, Clone, Copy)]
+pub struct ModelsRequest<'a> {
+    pub runtime: &'a RuntimeConfig,
+    pub dir: &'a Path,
+    pub refine: bool,
+    pub detector: bool,
+}
+
+/// ONNX Runtime and the models of a run, loaded once: the one place `msos predict`,
+/// `msos batch` and `msos check-models` load them.
+#[derive(Debug)]
+pub struct LoadedModels {
+    pub runtime: &'static Runtime,
+    pub networks: ShippedNetworks,
+    pub detector: Option<DetectorModel>,
+}
+
+impl LoadedModels {
+    /// Loads the runtime, then the networks, then the detector if asked for; every contract
+    /// is checked and errors name the file.
+    pub fn load(request: &ModelsRequest<'_>) -> Result<Self, PipelineError> {
+        let runtime = Runtime::global(request.runtime)?;
+        let networks = ShippedNetworks::load(runtime, request.dir, request.refine)?;
+        let detector = if request.detector { Some(DetectorModel::load(runtime, &request.dir.join("detector.onnx"))?) } else { None };
+        Ok(Self { runtime, networks, detector })
+    }
+
+    /// The prediction settings for these networks: their crop size, the mesh refinement when
+    /// `refine.onnx` was loaded, the RANSAC draws seeded by `seed`.
+    pub fn predict_config(&self, seed: u64) -> PredictConfig {
+        PredictConfig { refine_mesh: self.networks.refine.is_some(), ..PredictConfig::new(self.networks.crop_size(), seed) }
     }
 }
 

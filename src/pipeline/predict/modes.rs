@@ -212,7 +212,16 @@ pub struct PredictModes<'a> {
     pub nocs: NocsSource<'a>,
 }
 
-impl PredictModes<'_> {
+impl<'a> PredictModes<'a> {
+    /// The modes of the given maps: an observed depth map, else the rendered depth; a GT NOCS
+    /// map, else the NOCS network. The one place `msos predict` and `msos batch` build them.
+    pub fn from_maps(observed_depth: Option<&'a DepthMap>, gt_nocs: Option<&'a NocsMap>) -> Self {
+        Self {
+            depth: observed_depth.map_or(DepthSource::Rendered, DepthSource::Observed),
+            nocs: gt_nocs.map_or(NocsSource::Model, NocsSource::Gt),
+        }
+    }
+
     /// Checks that the given maps are of the image's size.
     pub fn check_size(&self, size: ImageSize) -> Result<(), PipelineError> {
         let wrong = |what: &str, got: ImageSize| {

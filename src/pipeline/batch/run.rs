@@ -1,0 +1,656 @@
+//! `msos batch` as a library function: [`run_batch`] runs the pipeline over the frames of a
+//! NOCS-layout split, frames in parallel with the models loaded once, and writes per frame the
+//! outputs and one benchmark record, then `results.jsonl` and the summary. [`BatchConfig`] is
+//! the run's validated settings, built from the raw ones ([`BatchRequest`]: text and options as
+//! a command line gives them).
+//!
+//! Resume and shards compose through the per-frame record files: a frame is complete when its
+//! record exists (it is written last, in the same all-or-nothing set as the frame's outputs),
+//! and `results.jsonl` is rebuilt from all records in the folder at the end of every run. The
+//! settings that decide the records are stored as `batch.json`; a later run into the folder
+//! must match them, so `results.jsonl` never mixes two kinds of run.
+
+use std::error::Error;
+use std::fmt::Display;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::{
+    depth_points_from_map, eval_record, frame_depth_map, frame_nocs_map, frame_seed, gt_detections, match_detections, object_metrics, GtMatching,
+    ObjectMetricsConfig,
+};
+use crate::dataset::frame::{read_frame, DepthChoice, Frame, GtChoice, ReadOptions};
+use crate::dataset::layout::{list_frames, DatasetKind, DatasetSpec, FrameId};
+use crate::dataset::writer::read_obj_model;
+use crate::eval::depth::DepthMetricsConfig;
+use crate::eval::record::parse_line;
+use crate::geometry::shape::ShapeMetricsConfig;
+use crate::geometry::TriMesh;
+use crate::io::atomic::{write_all_atomic, write_atomic};
+use crate::io::detections::DetectionOptions;
+use crate::io::prediction::prediction_json;
+use crate::pipeline::detector::{read_file_detections, Detection, DetectorConfig};
+use crate::pipeline::models::default_models_dir;
+use crate::pipeline::predict::outputs::{output_files, prediction_record, OutputNames, RunInfo};
+use crate::pipeline::predict::rgbod::mark_missing_depth_points;
+use crate::pipeline::predict::{predict_image, LoadedModels, ModelsRequest, Networks, PredictConfig, PredictModes};
+use crate::pipeline::runtime::RuntimeConfig;
+use crate::pipeline::PipelineError;
+
+/// The data set's layout.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BatchLayout {
+    Synth,
+    Camera25,
+    Real275,
+}
+
+/// Which per-frame outputs to write besides the record.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BatchOutputs {
+    /// As `msos predict`: JSON, .glb meshes, depth and overlay PNGs.
+    All,
+    /// The JSON only.
+    Json,
+    /// The record only.
+    None,
+}
+
+/// Where the detections come from.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum DetectionsSource {
+    /// The frame's GT instances.
+    Gt,
+    /// The shipped detector.
+    Model,
+    /// A folder of per-frame detection files.
+    Dir(PathBuf),
+}
+
+impl DetectionsSource {
+    /// `gt`, `model`, or an existing folder.
+    pub fn parse(text: &str) -> Result<Self, PipelineError> {
+        match text {
+            "gt" => Ok(Self::Gt),
+            "model" => Ok(Self::Model),
+            _ => {
+                let dir = PathBuf::from(text);
+                if !dir.is_dir() {
+                    return Err(PipelineError::Batch(format!("--detections {text}: not `gt`, `model` or a folder of per-frame detection files")));
+                }
+                Ok(Self::Dir(dir))
+            }
+        }
+    }
+
+    fn describe(&self) -> String {
+        match self {
+            Self::Gt => "gt".to_owned(),
+            Self::Model => "model".to_owned(),
+            Self::Dir(dir) => dir.display().to_string(),
+        }
+    }
+}
+
+/// A batch run's settings as given (the command line's), before [`BatchConfig::new`] checks
+/// them and fills in the defaults.
+#[derive(Debug, Clone)]
+pub struct BatchRequest {
+    pub root: PathBuf,
+    pub split: String,
+    pub out: PathBuf,
+    /// `None`: found from what `root` holds.
+    pub layout: Option<BatchLayout>,
+    /// `gt`, `model` or a folder.
+    pub detections: String,
+    /// Solve the pose against the frame's depth.
+    pub observed_depth: bool,
+    /// The frame's coord image instead of the NOCS network.
+    pub gt_nocs: bool,
+    pub rgb_od: bool,
+    pub outputs: BatchOutputs,
+    /// `i/n`.
+    pub shard: Option<String>,
+    pub resume: bool,
+    pub limit: Option<usize>,
+    pub seed: u64,
+    pub shape_samples: usize,
+    pub refine: bool,
+    /// `None`: [`default_models_dir`].
+    pub models: Option<PathBuf>,
+    pub runtime: RuntimeConfig,
+}
+
+/// A batch run's validated settings: the layout is known, the split's frames are listed, the
+/// detections source and shard are parsed.
+#[derive(Debug, Clone)]
+pub struct BatchConfig {
+    pub root: PathBuf,
+    pub split: String,
+    pub out: PathBuf,
+    pub layout: BatchLayout,
+    pub spec: DatasetSpec,
+    pub detections: DetectionsSource,
+    pub observed_depth: bool,
+    pub gt_nocs: bool,
+    pub rgb_od: bool,
+    pub outputs: BatchOutputs,
+    /// `(i, n)`, `0 ≤ i < n`.
+    pub shard: Option<(usize, usize)>,
+    pub resume: bool,
+    pub seed: u64,
+    pub shape_samples: usize,
+    pub refine: bool,
+    pub models: PathBuf,
+    pub runtime: RuntimeConfig,
+    /// The split's frames after `--limit`, in the split's order.
+    pub frames: Vec<FrameId>,
+}
+
+impl BatchConfig {
+    /// Checks a request and lists its frames. Errors name the flag or the folder at fault.
+    pub fn new(request: BatchRequest) -> Result<Self, PipelineError> {
+        let layout = match request.layout {
+            Some(layout) => layout,
+            None => detect_layout(&request.root, &request.split)?,
+        };
+        let spec = dataset_spec(layout, &request.root, &request.split)?;
+        let detections = DetectionsSource::parse(&request.detections)?;
+        let shard = request.shard.as_deref().map(parse_shard).transpose()?;
+        let mut frames = list_frames(&spec).map_err(context(format!("listing the frames of split {}", request.split)))?;
+        if let Some(limit) = request.limit {
+            frames.truncate(limit);
+        }
+        Ok(Self {
+            models: request.models.unwrap_or_else(default_models_dir),
+            root: request.root,
+            split: request.split,
+            out: request.out,
+            layout,
+            spec,
+            detections,
+            observed_depth: request.observed_depth,
+            gt_nocs: request.gt_nocs,
+            rgb_od: request.rgb_od,
+            outputs: request.outputs,
+            shard,
+            resume: request.resume,
+            seed: request.seed,
+            shape_samples: request.shape_samples,
+            refine: request.refine,
+            runtime: request.runtime,
+            frames,
+        })
+    }
+
+    /// The frames this run (its shard) is responsible for, in the split's order.
+    pub fn shard_frames(&self) -> Vec<FrameId> {
+        let (index, count) = self.shard.unwrap_or((0, 1));
+        self.frames.iter().enumerate().filter(|(k, _)| k % count == index).map(|(_, id)| id.clone()).collect()
+    }
+
+    fn manifest(&self) -> Manifest {
+        Manifest {
+            schema: MANIFEST_SCHEMA.to_owned(),
+            root: self.root.display().to_string(),
+            layout: self.layout,
+            split: self.split.clone(),
+            detections: self.detections.describe(),
+            depth: if self.observed_depth { "observed" } else { "rendered" }.to_owned(),
+            nocs: if self.gt_nocs { "gt" } else { "model" }.to_owned(),
+            rgb_od: self.rgb_od,
+            refine: self.refine,
+            seed: self.seed,
+            shape_samples: self.shape_samples,
+            models: self.models.display().to_string(),
+        }
+    }
+}
+
+/// The settings that decide a run's records: stored as DIR/batch.json.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Manifest {
+    schema: String,
+    root: String,
+    layout: BatchLayout,
+    split: String,
+    detections: String,
+    depth: String,
+    nocs: String,
+    rgb_od: bool,
+    refine: bool,
+    seed: u64,
+    shape_samples: usize,
+    models: String,
+}
+
+const MANIFEST_SCHEMA: &str = "msos.batch/1";
+
+/// An error with what was being done, and its sources, as one line: `what: error: source…`.
+fn context<E: Error>(what: impl Display) -> impl FnOnce(E) -> PipelineError {
+    move |err| {
+        let mut text = format!("{what}: {err}");
+        let mut source = err.source();
+        while let Some(s) = source {
+            text.push_str(&format!(": {s}"));
+            source = s.source();
+        }
+        PipelineError::Batch(text)
+    }
+}
+
+/// `--shard i/n`.
+fn parse_shard(text: &str) -> Result<(usize, usize), PipelineError> {
+    let parsed = text.split_once('/').and_then(|(i, n)| Some((i.trim().parse::<usize>().ok()?, n.trim().parse::<usize>().ok()?)));
+    match parsed {
+        Some((i, n)) if n >= 1 && i < n => Ok((i, n)),
+        _ => Err(PipelineError::Batch(format!("--shard {text}: expected i/n with 0 ≤ i < n, e.g. 0/4"))),
+    }
+}
+
+fn detect_layout(root: &Path, split: &str) -> Result<BatchLayout, PipelineError> {
+    if root.join("intrinsics.json").is_file() && root.join(split).is_dir() {
+        return Ok(BatchLayout::Synth);
+    }
+    if root.join("CAMERA").join(split).is_dir() {
+        return Ok(BatchLayout::Camera25);
+    }
+    if root.join("Real").join(split).is_dir() {
+        return Ok(BatchLayout::Real275);
+    }
+    Err(PipelineError::Batch(format!(
+        "cannot tell the layout of {root}: none of {synth} (with intrinsics.json), {camera}, {real} is a folder; \
+         give --layout and check --split",
+        root = root.display(),
+        synth = root.join(split).display(),
+        camera = root.join("CAMERA").join(split).display(),
+        real = root.join("Real").join(split).display(),
+    )))
+}
+
+fn dataset_spec(layout: BatchLayout, root: &Path, split: &str) -> Result<DatasetSpec, PipelineError> {
+    Ok(match layout {
+        BatchLayout::Synth => DatasetSpec::synth(root, split).map_err(context(format!("data set {}", root.display())))?,
+        BatchLayout::Camera25 => DatasetSpec::camera25(root, split),
+        BatchLayout::Real275 => DatasetSpec::real275(root, split),
+    })
+}
+
+/// What one frame came to.
+#[derive(Debug, Clone, PartialEq)]
+pub enum FrameOutcome {
+    /// Run: its objects and how many got a pose.
+    Done { objects: usize, ok: usize },
+    /// Left alone: `resume` and its record exists.
+    Skipped,
+    /// Could not be read or run; the reason. The other frames go on.
+    Failed(String),
+}
+
+/// Everything the frames share (read-only, so the frames can run in parallel).
+struct Shared<'a> {
+    config: &'a BatchConfig,
+    models: LoadedModels,
+    predict: PredictConfig,
+}
+
+fn frames_dir(out: &Path, id: &FrameId) -> PathBuf {
+    out.join("frames").join(&id.scene)
+}
+
+fn record_path(out: &Path, id: &FrameId) -> PathBuf {
+    out.join("records").join(&id.scene).join(format!("{}.json", id.frame))
+}
+
+/// Runs the batch: prepares the output folder (`batch.json`), loads ONNX Runtime and the models,
+/// runs this shard's frames in parallel (each reported to `on_frame` when done), rebuilds
+/// `results.jsonl` and writes the summary (`summary.json`, `summary_shard<i>of<n>.json` with a
+/// shard). A frame that fails is counted in the summary, not an error.
+pub fn run_batch(config: &BatchConfig, on_frame: &(dyn Fn(&FrameId, &FrameOutcome) + Sync)) -> Result<BatchSummary, PipelineError> {
+    let mine = config.shard_frames();
+    prepare_out_dir(&config.out, &config.manifest())?;
+    let models = LoadedModels::load(&ModelsRequest {
+        runtime: &config.runtime,
+        dir: &config.models,
+        refine: config.refine,
+        detector: config.detections == DetectionsSource::Model,
+    })?;
+    let predict = models.predict_config(config.seed);
+    let shared = Shared { config, models, predict };
+
+    let start = Instant::now();
+    let outcomes: Vec<FrameOutcome> = mine
+        .par_iter()
+        .map(|id| {
+            let outcome = if config.resume && record_path(&config.out, id).is_file() {
+                FrameOutcome::Skipped
+            } else {
+                match run_frame(&shared, id) {
+                    Ok((objects, ok)) => FrameOutcome::Done { objects, ok },
+                    Err(err) => FrameOutcome::Failed(err.to_string()),
+                }
+            };
+            on_frame(id, &outcome);
+            outcome
+        })
+        .collect();
+    let seconds = start.elapsed().as_secs_f64();
+
+    let records = gather_results(&config.out, &frames_for_results(&config.spec, &config.frames))?;
+    let summary = BatchSummary::new(&mine, &outcomes, seconds, records, config.shard);
+    let path = config.out.join(summary.file_name());
+    let json = serde_json::to_string_pretty(&summary).map_err(|err| PipelineError::Batch(format!("cannot encode the summary: {err}")))? + "\n";
+    write_atomic(&path, json.as_bytes()).map_err(context(format!("cannot write {}", path.display())))?;
+    Ok(summary)
+}
+
+/// The frames whose records make results.jsonl: the whole split (not only this run's limit or
+/// shard: records of earlier runs with the same settings count too), in the split's order.
+fn frames_for_results(spec: &DatasetSpec, limited: &[FrameId]) -> Vec<FrameId> {
+    list_frames(spec).unwrap_or_else(|_| limited.to_vec())
+}
+
+/// Creates DIR, checks it is writable, and writes or checks batch.json.
+fn prepare_out_dir(out: &Path, manifest: &Manifest) -> Result<(), PipelineError> {
+    std::fs::create_dir_all(out).map_err(context(format!("cannot create the output folder {}", out.display())))?;
+    let path = out.join("batch.json");
+    let encode = |m: &Manifest| serde_json::to_value(m).map_err(|err| PipelineError::Batch(format!("cannot encode the settings: {err}")));
+    if path.is_file() {
+        let text = std::fs::read_to_string(&path).map_err(context(format!("cannot read {}", path.display())))?;
+        let existing: Manifest = serde_json::from_str(&text)
+            .map_err(context(format!("{} is not the settings file of a batch run; choose another --out", path.display())))?;
+        if existing != *manifest {
+            let ours = encode(manifest)?;
+            let theirs = encode(&existing)?;
+            let differ: Vec<String> = ours
+                .as_object()
+                .into_iter()
+                .flatten()
+                .filter(|(k, v)| theirs.get(k.as_str()) != Some(v))
+                .map(|(k, v)| format!("{k}: {v} here, {} there", theirs.get(k.as_str()).map_or("missing".to_owned(), |t| t.to_string())))
+                .collect();
+            return Err(PipelineError::Batch(format!(
+                "{} holds a batch run with other settings ({}); its records would mix with this run's. Choose another --out",
+                out.display(),
+                differ.join("; ")
+            )));
+        }
+    } else {
+        let json = serde_json::to_string_pretty(manifest).map_err(|err| PipelineError::Batch(format!("cannot encode the settings: {err}")))? + "\n";
+        write_atomic(&path, json.as_bytes()).map_err(context(format!("the output folder {} is not writable", out.display())))?;
+    }
+    Ok(())
+}
+
+fn missing(what: &str) -> PipelineError {
+    PipelineError::Batch(what.to_owned())
+}
+
+/// One frame, start to end; returns (objects, objects with a pose).
+fn run_frame(cx: &Shared<'_>, id: &FrameId) -> Result<(usize, usize), PipelineError> {
+    let config = cx.config;
+    let paths = config.spec.frame_paths(id);
+    let need_depth = config.observed_depth || config.rgb_od;
+    let have_depth = paths.depth.is_file() || paths.composed_depth.as_ref().is_some_and(|p| p.is_file());
+    let options = ReadOptions {
+        coord: config.gt_nocs,
+        // Depth is read when a mode needs it (then missing is an error) or for the depth metrics.
+        depth: if need_depth || have_depth { DepthChoice::PreferComposed } else { DepthChoice::Skip },
+        gt: GtChoice::Required,
+    };
+    let frame = read_frame(&config.spec, id, &options).map_err(context("reading the frame"))?;
+    let size = frame.size();
+
+    let (detections, matching, source) = match &config.detections {
+        DetectionsSource::Gt => (gt_detections(&frame), GtMatching::ByIndex, "gt".to_owned()),
+        DetectionsSource::Model => {
+            let detector = cx.models.detector.as_ref().ok_or_else(|| missing("the detector is not loaded"))?;
+            let found = detector.detect(frame.color.as_raw(), size.width, size.height, &DetectorConfig::default()).map_err(context("running the detector"))?;
+            (found, GtMatching::ByMaskIou { min_iou: 0.5 }, "detector".to_owned())
+        }
+        DetectionsSource::Dir(dir) => {
+            let path = detections_file(dir, id)?;
+            let (found, _) = read_file_detections(&path, size, &DetectionOptions::default()).map_err(context("reading the detections"))?;
+            (found, GtMatching::ByMaskIou { min_iou: 0.5 }, path.display().to_string())
+        }
+    };
+
+    let depth_map = frame_depth_map(&frame);
+    let depth_path = frame.depth.as_ref().map(|d| if d.composed { paths.composed_depth.clone().unwrap_or_default() } else { paths.depth.clone() });
+    let nocs_map = if config.gt_nocs { Some(frame_nocs_map(&frame).ok_or_else(|| missing("the frame has no coord image"))?) } else { None };
+    let depth_points = if config.rgb_od {
+        let depth = depth_map.as_ref().ok_or_else(|| missing("--rgb-od needs the frame's depth"))?;
+        depth_points_from_map(&detections, depth)?
+    } else {
+        Vec::new()
+    };
+    let observed = if config.observed_depth { Some(depth_map.as_ref().ok_or_else(|| missing("--depth observed needs the frame's depth"))?) } else { None };
+    let modes = PredictModes::from_maps(observed, nocs_map.as_ref());
+    let networks: &dyn Networks = &cx.models.networks;
+    let mut prediction = predict_image(networks, &frame.color, &frame.intrinsics, &detections, &depth_points, &modes, &cx.predict)?;
+    if config.rgb_od {
+        let missing: Vec<Option<String>> =
+            depth_points.iter().map(|p| p.is_none().then(|| "no pixel of its mask has a reading in the frame's depth".to_owned())).collect();
+        mark_missing_depth_points(&mut prediction.objects, &missing);
+    }
+
+    let matches = match_detections(&detections, &frame, matching);
+    let gt_meshes = if config.shape_samples > 0 { gt_meshes(config, &frame) } else { Vec::new() };
+    let image_id = id.to_string();
+    let metrics_config = ObjectMetricsConfig {
+        shape: ShapeMetricsConfig { samples: config.shape_samples },
+        depth: DepthMetricsConfig::default(),
+        raster: cx.predict.raster,
+        seed: frame_seed(config.seed, &image_id),
+    };
+    let metrics = object_metrics(&prediction, &frame, &matches, &gt_meshes, &metrics_config);
+    let record = eval_record(&frame, &prediction, &metrics)?;
+    let line = record.to_json_line().map_err(context("encoding the record"))? + "\n";
+
+    let out_dir = frames_dir(&config.out, id);
+    let names = OutputNames { stem: id.frame.clone() };
+    let info = RunInfo {
+        image: paths.color.display().to_string(),
+        detections: source,
+        sparse_depth: config.rgb_od.then(|| depth_path.as_ref().map(|p| p.display().to_string())).flatten(),
+        observed_depth: config.observed_depth.then(|| depth_path.as_ref().map(|p| p.display().to_string())).flatten(),
+        gt_nocs: config.gt_nocs.then(|| paths.coord.display().to_string()),
+        seed: config.seed,
+        timings_ms: Default::default(),
+    };
+    let mut files = match config.outputs {
+        BatchOutputs::All => {
+            let masks: Vec<&[bool]> = detections.iter().map(|d: &Detection| d.mask.as_slice()).collect();
+            output_files(&prediction, &frame.color, &masks, &names, &out_dir, &info, &cx.predict.raster)?
+        }
+        BatchOutputs::Json => {
+            let json = prediction_json(&prediction_record(&prediction, &names, &info)).map_err(context("encoding the prediction"))?;
+            vec![(out_dir.join(names.json()), json.into_bytes())]
+        }
+        BatchOutputs::None => Vec::new(),
+    };
+    let record_file = record_path(&config.out, id);
+    files.push((record_file.clone(), line.into_bytes()));
+    for dir in files.iter().filter_map(|(p, _)| p.parent()) {
+        std::fs::create_dir_all(dir).map_err(context(format!("cannot create {}", dir.display())))?;
+    }
+    write_all_atomic(&files).map_err(context("writing the frame's outputs (none were written)"))?;
+    let ok = prediction.objects.iter().filter(|o| o.is_ok()).count();
+    Ok((prediction.objects.len(), ok))
+}
+
+/// The detections file of a frame in a `--detections DIR`.
+fn detections_file(dir: &Path, id: &FrameId) -> Result<PathBuf, PipelineError> {
+    let nested = dir.join(&id.scene).join(format!("{}.json", id.frame));
+    let flat = dir.join(format!("{}_{}.json", id.scene, id.frame));
+    [&nested, &flat].into_iter().find(|p| p.is_file()).cloned().ok_or_else(|| {
+        PipelineError::Batch(format!("no detections file for frame {id}: neither {} nor {}", nested.display(), flat.display()))
+    })
+}
+
+/// The GT meshes (NOCS object frame) of the frame's instances, where the layout has them in a
+/// form msos reads (synth); `None` elsewhere.
+fn gt_meshes(config: &BatchConfig, frame: &Frame) -> Vec<Option<TriMesh>> {
+    frame
+        .instances
+        .iter()
+        .map(|instance| match config.spec.kind {
+            DatasetKind::Synth => read_obj_model(&config.root, &config.split, &instance.model).ok(),
+            // CAMERA25's meshes need their z flipped and REAL275's are metric; not read yet.
+            DatasetKind::Camera25 | DatasetKind::Real275 => None,
+        })
+        .collect()
+}
+
+/// Rewrites DIR/results.jsonl from the record files of `frames` (in that order), each checked
+/// by the evaluation's own parser; returns the number of records.
+fn gather_results(out: &Path, frames: &[FrameId]) -> Result<usize, PipelineError> {
+    let mut text = String::new();
+    let mut count = 0;
+    for id in frames {
+        let path = record_path(out, id);
+        if !path.is_file() {
+            continue;
+        }
+        let line = std::fs::read_to_string(&path).map_err(context(format!("cannot read {}", path.display())))?;
+        let line = line.trim();
+        parse_line(line, &path, 1).map_err(context(format!("{} is not a valid record; delete it and run the frame again", path.display())))?;
+        text.push_str(line);
+        text.push('\n');
+        count += 1;
+    }
+    let path = out.join("results.jsonl");
+    write_atomic(&path, text.as_bytes()).map_err(context(format!("cannot write {}", path.display())))?;
+    Ok(count)
+}
+
+/// A frame that failed, with the reason.
+#[derive(Debug, Clone, Serialize)]
+pub struct FailedFrame {
+    pub frame: String,
+    pub error: String,
+}
+
+/// DIR/summary.json.
+#[derive(Debug, Clone, Serialize)]
+pub struct BatchSummary {
+    /// `[i, n]` with a shard.
+    pub shard: Option<[usize; 2]>,
+    pub frames: usize,
+    pub done: usize,
+    pub skipped: usize,
+    pub failed: usize,
+    pub objects: usize,
+    pub objects_ok: usize,
+    pub failed_frames: Vec<FailedFrame>,
+    pub seconds: f64,
+    /// Frames run (not skipped) per second of wall time, after the models were loaded.
+    pub images_per_s: f64,
+    /// Records in results.jsonl after this run.
+    pub records: usize,
+}
+
+impl BatchSummary {
+    fn new(frames: &[FrameId], outcomes: &[FrameOutcome], seconds: f64, records: usize, shard: Option<(usize, usize)>) -> Self {
+        let mut summary = BatchSummary {
+            shard: shard.map(|(i, n)| [i, n]),
+            frames: frames.len(),
+            done: 0,
+            skipped: 0,
+            failed: 0,
+            objects: 0,
+            objects_ok: 0,
+            failed_frames: Vec::new(),
+            seconds,
+            images_per_s: 0.0,
+            records,
+        };
+        for (id, outcome) in frames.iter().zip(outcomes) {
+            match outcome {
+                FrameOutcome::Done { objects, ok } => {
+                    summary.done += 1;
+                    summary.objects += objects;
+                    summary.objects_ok += ok;
+                }
+                FrameOutcome::Skipped => summary.skipped += 1,
+                FrameOutcome::Failed(error) => {
+                    summary.failed += 1;
+                    summary.failed_frames.push(FailedFrame { frame: id.to_string(), error: error.clone() });
+                }
+            }
+        }
+        let run = summary.done + summary.failed;
+        summary.images_per_s = if seconds > 0.0 { run as f64 / seconds } else { 0.0 };
+        summary
+    }
+
+    /// `summary.json`, or `summary_shard<i>of<n>.json` for a shard.
+    pub fn file_name(&self) -> String {
+        match self.shard {
+            Some([i, n]) => format!("summary_shard{i}of{n}.json"),
+            None => "summary.json".to_owned(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shards_parse_and_bad_ones_are_explained() {
+        assert_eq!(parse_shard("0/1").unwrap(), (0, 1));
+        assert_eq!(parse_shard("3/4").unwrap(), (3, 4));
+        for bad in ["4/4", "1", "a/b", "0/0", "-1/2"] {
+            assert!(parse_shard(bad).unwrap_err().to_string().contains("0 ≤ i < n"), "{bad}");
+        }
+    }
+
+    #[test]
+    fn detections_source_parses_words_and_folders() {
+        assert_eq!(DetectionsSource::parse("gt").unwrap(), DetectionsSource::Gt);
+        assert_eq!(DetectionsSource::parse("model").unwrap(), DetectionsSource::Model);
+        let dir = tempfile::tempdir().unwrap();
+        let text = dir.path().display().to_string();
+        assert_eq!(DetectionsSource::parse(&text).unwrap(), DetectionsSource::Dir(dir.path().to_path_buf()));
+        assert!(DetectionsSource::parse("no/such/dir").unwrap_err().to_string().contains("not `gt`, `model` or a folder"));
+    }
+
+    #[test]
+    fn errors_carry_their_context_and_sources() {
+        let io = std::io::Error::new(std::io::ErrorKind::NotFound, "gone");
+        let err = context::<crate::io::IoError>("reading the frame")(crate::io::IoError::Read { path: "a.png".into(), source: io });
+        assert_eq!(err.to_string(), "reading the frame: cannot read a.png: gone");
+    }
+
+    #[test]
+    fn a_missing_split_is_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let request = BatchRequest {
+            root: dir.path().to_path_buf(),
+            split: "val".into(),
+            out: dir.path().join("out"),
+            layout: None,
+            detections: "gt".into(),
+            observed_depth: false,
+            gt_nocs: false,
+            rgb_od: false,
+            outputs: BatchOutputs::None,
+            shard: None,
+            resume: false,
+            limit: None,
+            seed: 0,
+            shape_samples: 0,
+            refine: true,
+            models: None,
+            runtime: RuntimeConfig::default(),
+        };
+        let err = BatchConfig::new(request).unwrap_err().to_string();
+        assert!(err.contains("cannot tell the layout") && err.contains("give --layout"), "{err}");
+    }
+}

@@ -1,5 +1,5 @@
 //! Benchmark of the NOCS evaluation on a REAL275-sized synthetic result set: 2754 images,
-//! 13,824 GT objects and about 14.5k predictions (the reference takes ~109 s on it, DESIGN §6).
+//! 13,824 GT objects and about 14.5k predictions (the reference takes ~109 s on it, docs/architecture.md §6).
 //!
 //! The set is generated with a seeded RNG: 4–6 objects per image of all six classes, upright-ish
 //! poses 0.5–1.5 m in front of the camera; ~90 % of the GT detected with realistic noise (≈1.5 cm,

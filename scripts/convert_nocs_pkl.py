@@ -28,7 +28,7 @@ Input keys, and where they come from (checked in the public code):
     data/gts/{val,real_test}/results_{data}_{scene}_{frame}.pkl): 'gt_RTs' ([N, 4, 4], the
     camera_from_object [s*R | t] in metres) and 'handle_visibility'; besides those this
     converter needs 'gt_class_ids' and 'gt_scales' ([N, 3], unit-diagonal extents) in the
-    pickle (DESIGN §4: the released gts pickles hold them) and takes handle visibility from
+    pickle (docs/architecture.md §4: the released gts pickles hold them) and takes handle visibility from
     'gt_handle_visibility' or 'handle_visibility'; without either, every instance counts as
     visible (1), as NOCS's own loader does, and a warning says so.
   * Evaluation pickles (NOCS detect_eval.py and SPD evaluate.py write the same keys):

@@ -5,7 +5,7 @@ with onnxruntime against torch on sample inputs (max abs difference must be <= 1
 
 The I/O contract of each model (names, dtypes, shapes, units) is in models/README.md and is
 checked at load by the Rust wrappers (src/pipeline/models/). Exports use the legacy exporter
-(dynamo=False) at opset 17, which DESIGN §6 measured to be exact with ONNX Runtime.
+(dynamo=False) at opset 17, which docs/architecture.md §6 measured to be exact with ONNX Runtime.
 """
 from __future__ import annotations
 

@@ -120,7 +120,7 @@ def project_to_crop(verts: torch.Tensor, proj: torch.Tensor) -> torch.Tensor:
 
 def gather_neighbours(h: torch.Tensor, nbr: torch.Tensor) -> torch.Tensor:
     """Sum of neighbour features for one mesh: h [V,C], nbr [V,K] padded with V (the appended
-    zero row). Gather + ReduceSum in ONNX: exact and fast (DESIGN §6)."""
+    zero row). Gather + ReduceSum in ONNX: exact and fast (docs/architecture.md §6)."""
     padded = torch.cat([h, torch.zeros(1, h.shape[1], dtype=h.dtype)], dim=0)
     return padded[nbr].sum(dim=1)
 

@@ -11,7 +11,7 @@ Usage:
 
 Every epoch writes `OUT/last.pt` (model, optimiser, step, RNG states) and appends losses to
 `OUT/log.jsonl`; rerunning the same command resumes from `last.pt`. With 2 cores, train one model
-at a time with nothing else running (another busy process collapses throughput, DESIGN §6).
+at a time with nothing else running (another busy process collapses throughput, docs/architecture.md §6).
 """
 from __future__ import annotations
 

@@ -29,7 +29,7 @@ $msos synth --out "$work/synth_train2" --split train --scenes 960 --frames-per-s
 $msos crops "$work/synth_train2" --split train --out "$work/crops2" --size 96
 
 # The shipped msos and nocs models were trained side by side with one thread each (2 cores);
-# a 2-thread process next to anything else slows down many times over (DESIGN §6).
+# a 2-thread process next to anything else slows down many times over (docs/architecture.md §6).
 $py scripts/train.py --model msos --data "$work/crops" --out "$work/runs/msos" --epochs 10 --threads 1 &
 $py scripts/train.py --model nocs --data "$work/crops" --out "$work/runs/nocs" --epochs 8 --threads 1 &
 wait

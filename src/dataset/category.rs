@@ -1,5 +1,5 @@
 //! The six object categories of the NOCS benchmarks, with the class ids, names and ShapeNet
-//! synsets the data sets use (DESIGN §3: 0 BG, 1 bottle, 2 bowl, 3 camera, 4 can, 5 laptop, 6 mug).
+//! synsets the data sets use (docs/architecture.md §3: 0 BG, 1 bottle, 2 bowl, 3 camera, 4 can, 5 laptop, 6 mug).
 
 /// An object category. The discriminant is the NOCS class id; 0 (background / distractor) is
 /// not a category and has no variant.

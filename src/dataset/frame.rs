@@ -1,7 +1,7 @@
 //! Reading one frame of a NOCS-layout data set (CAMERA25, REAL275 or `msos synth` output) into
 //! one [`Frame`] type, with every consistency check naming the file at fault.
 //!
-//! Decoding follows DESIGN §4: colour as 3-channel RGB; coord `x = R/255, y = G/255,
+//! Decoding follows docs/architecture.md §4: colour as 3-channel RGB; coord `x = R/255, y = G/255,
 //! z = 1 − B/255` (then −0.5 for object coordinates); depth uint16 mm or CAMERA's `G·256 + R`
 //! (or the composed depth when asked for and present); the mask's channel 0 holds instance ids
 //! with 255 for background; the meta file gives each id a class, and class 0 (distractors) is

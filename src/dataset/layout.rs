@@ -1,4 +1,4 @@
-//! Where the files of a NOCS-layout data set live (DESIGN §4), for CAMERA25, REAL275 and
+//! Where the files of a NOCS-layout data set live (docs/architecture.md §4), for CAMERA25, REAL275 and
 //! `msos synth` output, and the enumeration of a split's frames.
 //!
 //! | | frames | GT JSON | composed depth | intrinsics |

@@ -1,5 +1,5 @@
 //! 3D boxes of the NOCS benchmark: corners from extents, and the 3D IoU of two boxes in the three
-//! modes `msos eval` offers (DESIGN §5), with the benchmark's symmetric-object maximum.
+//! modes `msos eval` offers (docs/architecture.md §5), with the benchmark's symmetric-object maximum.
 //!
 //! A box is what a benchmark record stores: a raw 4×4 `[s·R | t]` (camera_from_object, s = metric
 //! box diagonal) and the extents of the box in the normalised object frame. The matrix is kept as

@@ -4,7 +4,7 @@
 //! * the **mesh graph**: the undirected edges of the cubified mesh ([`mesh_edges`]), and from them
 //!   the padded neighbour list `nbr [V, K]` the ONNX graph aggregates with Gather + ReduceSum
 //!   ([`neighbour_list`]; padding index `V`, which the graph maps to an appended zero row —
-//!   DESIGN §6 explains why not a scatter). Training aggregates over the same edges with
+//!   docs/architecture.md §6 explains why not a scatter). Training aggregates over the same edges with
 //!   `index_add`, which is the same sum;
 //! * the **crop projection** ([`CropProjection`]): where a vertex of the normalised view frame
 //!   lands in the crop, so the network can sample image features there (Mesh R-CNN's

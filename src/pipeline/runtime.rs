@@ -14,7 +14,7 @@
 //!
 //! One ONNX Runtime environment exists per process (an `ort` rule). It owns a single global
 //! intra-op thread pool with spinning disabled, shared by every session: chained sessions with a
-//! pool each fight over the cores (measured 2.8× slower on 2 cores, DESIGN §6).
+//! pool each fight over the cores (measured 2.8× slower on 2 cores, docs/architecture.md §6).
 
 use std::path::{Path, PathBuf};
 use std::sync::{Mutex, OnceLock};

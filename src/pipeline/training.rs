@@ -139,7 +139,7 @@ pub fn instance_sample(frame: &Frame, instance: &FrameInstance, mesh_in_object: 
     for k in 0..plane {
         if ids_px[k] == instance.instance_id {
             let [r, g, b] = nocs_px[k];
-            // Decoded colours (DESIGN §4: z = 1 − B/255), kept at 8-bit precision.
+            // Decoded colours (docs/architecture.md §4: z = 1 − B/255), kept at 8-bit precision.
             nocs[k] = r;
             nocs[plane + k] = g;
             nocs[2 * plane + k] = 255 - b;

@@ -45,7 +45,7 @@ pub enum Part {
     Detail,
 }
 
-/// A procedural object in the NOCS frame (DESIGN §3): y up, centred on its tight box, unit box
+/// A procedural object in the NOCS frame (docs/architecture.md §3): y up, centred on its tight box, unit box
 /// diagonal. `extents` are the tight-box extents (the NOCS `scales`), with norm 1.
 #[derive(Debug, Clone)]
 pub struct SynthMesh {

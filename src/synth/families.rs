@@ -1,7 +1,7 @@
 //! Synth v2 category shapes, "shapes as people photograph them": several *families* per
 //! category, each modelled on a kind of product (an espresso cup on its saucer, a ridged PET
 //! water bottle, a DSLR with a zoom lens, a thin ultrabook), built in metres at a size drawn
-//! from the family's real range, then normalised into the NOCS frame (DESIGN §3: y up, mug
+//! from the family's real range, then normalised into the NOCS frame (docs/architecture.md §3: y up, mug
 //! handle along +x, camera lens along +z, centred on the tight box, unit box diagonal).
 //!
 //! Build frames: y up, the base on `y = 0`, metres. Revolved families (bottles, bowls, cans, the

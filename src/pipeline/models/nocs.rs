@@ -5,7 +5,7 @@
 //! | | name | dtype | shape | meaning |
 //! |---|---|---|---|---|
 //! | in | `crop` | f32 | `[batch, 4, P, P]` | the crop of [`crate::pipeline::crop`]: normalised RGB + mask |
-//! | out | `nocs` | f32 | `[batch, 18, P, P]` | NOCS colours in `[0, 1]` (coordinate + 0.5, object frame of DESIGN §3), channels `3·(class_id − 1) + {x, y, z}` |
+//! | out | `nocs` | f32 | `[batch, 18, P, P]` | NOCS colours in `[0, 1]` (coordinate + 0.5, object frame of docs/architecture.md §3), channels `3·(class_id − 1) + {x, y, z}` |
 //!
 //! Metadata: `msos.crop_size` = P, `msos.rgb_mean`, `msos.rgb_std`, `msos.crop_margin`.
 

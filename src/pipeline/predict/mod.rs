@@ -1,4 +1,4 @@
-//! `msos predict`'s pipeline for one image (DESIGN §1), as plain functions over the network
+//! `msos predict`'s pipeline for one image (docs/architecture.md §1), as plain functions over the network
 //! outputs, so every stage can be checked against known answers without ONNX.
 //!
 //! Per detection (class, score, box, mask):

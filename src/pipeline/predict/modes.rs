@@ -78,7 +78,7 @@ pub fn is_valid_depth(depth_m: f32) -> bool {
 }
 
 /// A per-pixel NOCS coordinate map: NOCS colours in `[0, 1]³` (object coordinate + ½, object
-/// frame of DESIGN §3, z **not** flipped: the network's convention); pixels without a
+/// frame of docs/architecture.md §3, z **not** flipped: the network's convention); pixels without a
 /// coordinate hold NaN.
 #[derive(Debug, Clone, PartialEq)]
 pub struct NocsMap {
@@ -102,7 +102,7 @@ impl NocsMap {
         Ok(Self { size, colors })
     }
 
-    /// A data set's coord image (DESIGN §4: `x = R/255`, `y = G/255`, `z = 1 − B/255`). Black
+    /// A data set's coord image (docs/architecture.md §4: `x = R/255`, `y = G/255`, `z = 1 − B/255`). Black
     /// pixels `(0, 0, 0)` are the files' "no object" value and get no coordinate: they would
     /// decode to the corner `(−½, −½, +½)`, which no unit-diagonal object reaches.
     pub fn from_coord_png(coord: &RgbImage) -> Self {

@@ -32,8 +32,9 @@ use super::IoError;
 use super::atomic::write_atomic;
 use crate::geometry::TriMesh;
 
-/// The root node's rotation, `[x, y, z, w]`: 180° about x, OpenCV camera → glTF axes.
-pub const CAMERA_TO_GLTF_ROTATION: [f32; 4] = [1.0, 0.0, 0.0, 0.0];
+/// `gltf_from_camera`: the root node's rotation as a quaternion `[x, y, z, w]`, 180° about x
+/// (OpenCV camera axes → glTF axes: y up, z towards the viewer).
+pub const GLTF_FROM_CAMERA: [f32; 4] = [1.0, 0.0, 0.0, 0.0];
 
 /// One mesh of a `.glb` scene.
 #[derive(Debug, Clone)]
@@ -137,7 +138,7 @@ pub fn write_glb(meshes: &[GlbMesh<'_>]) -> Result<Vec<u8>, IoError> {
     }
     let camera_root = root.push(json::Node {
         name: Some("opencv_camera_to_gltf".into()),
-        rotation: Some(json::scene::UnitQuaternion(CAMERA_TO_GLTF_ROTATION)),
+        rotation: Some(json::scene::UnitQuaternion(GLTF_FROM_CAMERA)),
         children: (!children.is_empty()).then_some(children),
         ..Default::default()
     });
@@ -257,7 +258,7 @@ mod tests {
         let roots: Vec<_> = scene.nodes().collect();
         assert_eq!(roots.len(), 1);
         let (translation, rotation, scale) = roots[0].transform().decomposed();
-        assert_eq!((translation, rotation, scale), ([0.0; 3], CAMERA_TO_GLTF_ROTATION, [1.0; 3]));
+        assert_eq!((translation, rotation, scale), ([0.0; 3], GLTF_FROM_CAMERA, [1.0; 3]));
         let to_world = Matrix4::from_column_slice(&roots[0].transform().matrix().concat());
 
         let children: Vec<_> = roots[0].children().collect();

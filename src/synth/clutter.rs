@@ -118,11 +118,7 @@ fn plate<R: Rng + ?Sized>(rng: &mut R) -> Result<ClutterShape, SynthError> {
     let r_foot = rr * rng.random_range(0.5..0.62);
     let (fw, foot_h) = (rng.random_range(3.0..5.0) * MM, rng.random_range(2.5..4.0) * MM);
     let r_well = rr * rng.random_range(0.62..0.74);
-    let mut l = Lathe::new(0.0, foot_h * 0.5);
-    l.to(r_foot - fw - 0.5 * MM, foot_h * 0.5, Part::Body)
-        .to(r_foot - fw, 0.0, Part::Body)
-        .to(r_foot - 0.6 * MM, 0.0, Part::Body)
-        .to(r_foot, foot_h, Part::Body);
+    let mut l = foot_ring(r_foot, fw, foot_h);
     let wall_start = l.points.len() - 1;
     let y_well = foot_h + 0.6 * MM;
     l.to(r_well, y_well, Part::Body);
@@ -136,6 +132,17 @@ fn plate<R: Rng + ?Sized>(rng: &mut R) -> Result<ClutterShape, SynthError> {
     let mut b = MeshBuilder::new();
     v.lathe.revolve(&mut b, 64, &Isometry3::identity())?;
     finish(b, "plate")
+}
+
+/// The underside of a plate or saucer: a lathe from the axis (recessed by half the foot's
+/// height) out over a foot ring of width `fw` ending at radius `r_foot`, `foot_h` high.
+fn foot_ring(r_foot: f64, fw: f64, foot_h: f64) -> Lathe {
+    let mut l = Lathe::new(0.0, foot_h * 0.5);
+    l.to(r_foot - fw - 0.5 * MM, foot_h * 0.5, Part::Body)
+        .to(r_foot - fw, 0.0, Part::Body)
+        .to(r_foot - 0.6 * MM, 0.0, Part::Body)
+        .to(r_foot, foot_h, Part::Body);
+    l
 }
 
 /// A saucer for a cup whose base is `cup_base_diameter_m` wide: about 2.4–3.2 times as wide
@@ -155,11 +162,7 @@ pub fn saucer<R: Rng + ?Sized>(cup_base_diameter_m: f64, rng: &mut R) -> Result<
     let r_flat = (cup_base_diameter_m / 2.0 + rng.random_range(4.0..7.0) * MM).min(rr * 0.72);
     let r_foot = (rr * rng.random_range(0.4..0.55)).min(r_flat - 3.0 * MM);
     let (fw, foot_h) = (rng.random_range(2.5..4.0) * MM, rng.random_range(2.0..3.0) * MM);
-    let mut l = Lathe::new(0.0, foot_h * 0.5);
-    l.to(r_foot - fw - 0.5 * MM, foot_h * 0.5, Part::Body)
-        .to(r_foot - fw, 0.0, Part::Body)
-        .to(r_foot - 0.6 * MM, 0.0, Part::Body)
-        .to(r_foot, foot_h, Part::Body);
+    let mut l = foot_ring(r_foot, fw, foot_h);
     let wall_start = l.points.len() - 1;
     // Flat underside out to r_flat, so the top is flat (at the floor) out to there.
     let y_flat = foot_h;

@@ -7,8 +7,6 @@
 //! linear RGB; the procedural palettes of [`super::texture`] and [`super::material`] are sRGB
 //! and converted where they are used.
 
-use std::sync::Arc;
-
 use nalgebra::Vector3;
 use rand::Rng;
 
@@ -523,33 +521,34 @@ pub fn sample_look<R: Rng + ?Sized>(
     SceneLook { backdrop, table, table_finish, lighting, objects }
 }
 
-/// Shared photos of a bank are reference-counted: a look holds its crops' photos alive.
-pub fn photos_in_use(look: &SceneLook) -> usize {
-    let mut seen: Vec<*const super::photos::Photo> = Vec::new();
-    let mut add = |crop: &PhotoCrop| {
-        let p = Arc::as_ptr(&crop.photo);
-        if !seen.contains(&p) {
-            seen.push(p);
-        }
-    };
-    if let Backdrop::Photo { crop, .. } = &look.backdrop {
-        add(crop);
-    }
-    if let TableSurface::Photo { crop, .. } = &look.table {
-        add(crop);
-    }
-    for object in &look.objects {
-        for print in object.prints.iter().flatten() {
-            add(&print.crop);
-        }
-    }
-    seen.len()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use rand::SeedableRng;
+    use std::sync::Arc;
+
+    /// How many distinct photos a look's crops hold.
+    fn photos_in_use(look: &SceneLook) -> usize {
+        let mut seen: Vec<*const crate::synth::photos::Photo> = Vec::new();
+        let mut add = |crop: &PhotoCrop| {
+            let p = Arc::as_ptr(&crop.photo);
+            if !seen.contains(&p) {
+                seen.push(p);
+            }
+        };
+        if let Backdrop::Photo { crop, .. } = &look.backdrop {
+            add(crop);
+        }
+        if let TableSurface::Photo { crop, .. } = &look.table {
+            add(crop);
+        }
+        for object in &look.objects {
+            for print in object.prints.iter().flatten() {
+                add(&print.crop);
+            }
+        }
+        seen.len()
+    }
 
     #[test]
     fn the_linear_table_follows_the_srgb_curve() {

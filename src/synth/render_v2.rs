@@ -207,11 +207,10 @@ pub fn render_frame_v2<R: Rng + ?Sized>(
                 let distance = (point_in_world - shader.eye).norm() as f32;
                 // Screen pixels per unit of texture: about the object's size on screen.
                 let px_per_unit = object.world_from_object.scaling() as f32 * shader.focal_px / distance.max(1e-3) * 2.0;
-                let albedo = object_look
-                    .print(part)
-                    .and_then(|p| p.albedo(uv, px_per_unit))
-                    .unwrap_or_else(|| linear(object.style.material(part).albedo(uv)));
-                let finish = if part == Part::Screen && object_look.print(part).is_some_and(|p| p.albedo(uv, 1.0).is_none()) {
+                // `Some(None)`: a print that does not cover this point (a screen's bezel).
+                let printed = object_look.print(part).map(|p| p.albedo(uv, px_per_unit));
+                let albedo = printed.flatten().unwrap_or_else(|| linear(object.style.material(part).albedo(uv)));
+                let finish = if part == Part::Screen && matches!(printed, Some(None)) {
                     // A screen's bezel is plastic, not self-lit.
                     Finish { emissive: 0.0, ..*object_look.finish(part) }
                 } else {

@@ -71,8 +71,8 @@ fn range<R: Rng + ?Sized>(rng: &mut R, (a, b): (f64, f64)) -> f64 {
     if b > a { rng.random_range(a..=b) } else { a }
 }
 
-/// One thing to place: a single object, or a cup standing on its saucer (one footprint).
-struct Unit_ {
+/// What one footprint holds: a single object, or a cup standing on its saucer.
+struct Group {
     /// (shape, metric diagonal, name, height of its base above the table).
     members: Vec<(SynthMesh, f64, &'static str, f64)>,
     footprint_m: f64,
@@ -128,7 +128,7 @@ pub fn sample_scene_v2<R: Rng + ?Sized>(
     let gap_m = range(rng, config.gap_m);
     let spread = range(rng, config.spread);
 
-    let mut units: Vec<Unit_> = Vec::with_capacity(n_objects + n_clutter);
+    let mut units: Vec<Group> = Vec::with_capacity(n_objects + n_clutter);
     for _ in 0..n_objects {
         let category = Category::ALL[rng.random_range(0..6)];
         let shape = category_shape(category, rng)?;
@@ -143,12 +143,12 @@ pub fn sample_scene_v2<R: Rng + ?Sized>(
             members.push((saucer.mesh, saucer.diagonal_m, saucer.kind, 0.0));
         }
         members.push((shape.mesh, shape.diagonal_m, shape.family, base_height));
-        units.push(Unit_ { members, footprint_m });
+        units.push(Group { members, footprint_m });
     }
     for _ in 0..n_clutter {
         let c = clutter_shape(rng)?;
         let footprint_m = footprint(&c.mesh, c.diagonal_m);
-        units.push(Unit_ { members: vec![(c.mesh, c.diagonal_m, c.kind, 0.0)], footprint_m });
+        units.push(Group { members: vec![(c.mesh, c.diagonal_m, c.kind, 0.0)], footprint_m });
     }
     let footprints: Vec<f64> = units.iter().map(|u| u.footprint_m).collect();
     let placed = pack_footprints(&footprints, gap_m, spread, rng);

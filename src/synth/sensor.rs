@@ -12,6 +12,7 @@ use rand::Rng;
 
 use super::SynthError;
 use super::photos::linear_to_srgb;
+use super::render::uniforms8;
 use super::texture::Rgb;
 use crate::geometry::ImageSize;
 
@@ -184,11 +185,6 @@ fn normal4(u: &[f32]) -> f32 {
     (u[0] + u[1] + u[2] + u[3] - 2.0) * 3f32.sqrt()
 }
 
-/// Eight uniforms in (0, 1) from one 64-bit draw.
-fn uniforms8<R: Rng + ?Sized>(rng: &mut R) -> [f32; 8] {
-    rng.random::<u64>().to_le_bytes().map(|b| (f32::from(b) + 0.5) / 256.0)
-}
-
 /// Linear → sRGB 8-bit through a table (14 bits of linear input).
 fn encode_lut() -> &'static [u8] {
     static LUT: std::sync::OnceLock<Vec<u8>> = std::sync::OnceLock::new();
@@ -276,8 +272,9 @@ pub fn develop<R: Rng + ?Sized>(
     for (i, p) in image.iter().enumerate() {
         let (x, y) = ((i % size.width as usize) as f32 - w / 2.0, (i / size.width as usize) as f32 - h / 2.0);
         let falloff = 1.0 - vignetting * ((x * x + y * y) / r_max2);
-        let u = if shot_noise > 0.0 || read_noise > 0.0 { uniforms8(rng) } else { [0.5; 8] };
-        let extra = if shot_noise > 0.0 || read_noise > 0.0 { uniforms8(rng) } else { [0.5; 8] };
+        let noisy = shot_noise > 0.0 || read_noise > 0.0;
+        let u = if noisy { uniforms8(rng) } else { [0.5; 8] };
+        let extra = if noisy { uniforms8(rng) } else { [0.5; 8] };
         let draws = [&u[0..4], &u[4..8], &extra[0..4]];
         for c in 0..3 {
             let signal = (p[c] * falloff).max(0.0);

@@ -34,7 +34,8 @@ use std::f64::consts::{PI, TAU};
 
 use super::SynthError;
 use super::builder::{MeshBuilder, Part, PrismParts, SynthMesh, rounded_rect};
-use super::families::{Lathe, MM, Measure, SEGMENTS, SizeRange, Vessel, lerp, smoothstep};
+use super::families::{MM, Measure, SEGMENTS, SizeRange};
+use super::lathe::{Lathe, Vessel, lerp, smoothstep};
 
 /// A distractor: its mesh in the NOCS frame (category `None`), what it is, its metric size.
 #[derive(Debug, Clone)]

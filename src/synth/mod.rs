@@ -10,6 +10,7 @@ pub mod devices;
 pub mod error;
 pub mod families;
 pub mod generate;
+pub mod lathe;
 pub mod look;
 pub mod material;
 pub mod photos;

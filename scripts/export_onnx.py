@@ -23,7 +23,10 @@ import torch
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 import msos_nets as nets  # noqa: E402
 
-CONTRACT_VERSION = 1
+# Exported name and contract of each trained model (`train.py --model`).
+CONTRACTS = {"msos": "msos/1", "nocs": "nocs/1", "refine": "refine/1", "detector": "detector/1", "detector2": "detector/2"}
+# detector/2's default score threshold (models/README.md gives the calibration it was read from).
+DETECTOR2_SCORE_THRESHOLD = 0.3
 CLASS_NAMES = "bottle,bowl,camera,can,laptop,mug"
 TOLERANCE = 1e-4
 
@@ -102,6 +105,15 @@ def build(name: str, meta: dict):
                     dynamic={"image": {0: "batch", 2: "height", 3: "width"}, "logits": {0: "batch", 2: "height", 3: "width"}},
                     sample=(torch.randn(1, 3, h, w),))
         return net, net, spec
+    if name == "detector2":
+        net = nets.DetectorNetV2(meta["width"])
+        dyn = {0: "batch", 2: "height", 3: "width"}
+        grid = {0: "batch", 2: "height/4", 3: "width/4"}
+        # A letterboxed 4:3 image and a portrait one: the check covers both aspect ratios.
+        spec = dict(inputs=["image"], outputs=["semantic", "center", "offset"],
+                    dynamic={"image": dyn, "semantic": grid, "center": grid, "offset": grid},
+                    sample=(torch.randn(1, 3, 240, 320),), extra_samples=[(torch.randn(1, 3, 320, 240),)])
+        return net, net, spec
     raise SystemExit(f"unknown model {name}")
 
 
@@ -131,7 +143,7 @@ def main() -> None:
         out_dims[1].ClearField("dim_param")
         out_dims[1].dim_value = nets.NUM_CLASSES + 2
     props = {
-        "msos.contract": f"{name}/{CONTRACT_VERSION}",
+        "msos.contract": CONTRACTS[name],
         "msos.classes": CLASS_NAMES,
         "msos.train_seed": str(ckpt.get("seed", "")),
         "msos.train_epochs": str(ckpt.get("epoch", "")),
@@ -142,7 +154,14 @@ def main() -> None:
     }
     if name == "refine":
         props["msos.refine_stages"] = str(net.stages)
-    for key in ("crop_size", "crop_margin", "voxel_size", "rgb_mean", "rgb_std", "image_height", "image_width"):
+    if name == "detector2":
+        props["msos.image_long_side"] = str(max(meta["image_width"], meta["image_height"]))
+        props["msos.size_multiple"] = str(nets.DetectorNetV2.SIZE_MULTIPLE)
+        props["msos.output_stride"] = str(nets.DetectorNetV2.STRIDE)
+        props["msos.score_threshold"] = str(DETECTOR2_SCORE_THRESHOLD)
+        props["msos.negatives"] = str(meta.get("negatives"))
+    keys = ("rgb_mean", "rgb_std") if name == "detector2" else ("crop_size", "crop_margin", "voxel_size", "rgb_mean", "rgb_std", "image_height", "image_width")
+    for key in keys:
         if key in meta:
             value = meta[key]
             props[f"msos.{key}"] = json.dumps(value) if isinstance(value, (list, dict)) else str(value)
@@ -151,12 +170,14 @@ def main() -> None:
     onnx.save(model, str(tmp))
 
     session = ort.InferenceSession(str(tmp), providers=["CPUExecutionProvider"])
-    feeds = {n: t.numpy() for n, t in zip(spec["inputs"], spec["sample"])}
-    got = session.run(spec["outputs"], feeds)
-    with torch.no_grad():
-        want = wrapper(*spec["sample"])
-    want = want if isinstance(want, tuple) else (want,)
-    worst = max(float(np.max(np.abs(g - w.numpy()))) for g, w in zip(got, want))
+    worst = 0.0
+    for sample in [spec["sample"], *spec.get("extra_samples", [])]:
+        feeds = {n: t.numpy() for n, t in zip(spec["inputs"], sample)}
+        got = session.run(spec["outputs"], feeds)
+        with torch.no_grad():
+            want = wrapper(*sample)
+        want = want if isinstance(want, tuple) else (want,)
+        worst = max(worst, max(float(np.max(np.abs(g - w.numpy()))) for g, w in zip(got, want)))
     if name == "refine":
         # The export aggregates with the padded neighbour list, training with index_add over
         # edges: check the two give the same vertices.

@@ -11,6 +11,10 @@ Inputs are produced by the Rust crop code (`msos crops`), never re-implemented h
               with image features sampled at the vertices' projections (Mesh R-CNN)
 * `NocsNet`   crop [N,4,P,P] -> NOCS coordinates in [0,1] for each of the 6 classes [N,18,P,P]
 * `DetectorNet` image [N,3,H,W] -> per-pixel class logits (7) + instance-boundary logit [N,8,H,W]
+              (contract detector/1)
+* `DetectorNetV2` letterboxed image [N,3,H,W] (H, W multiples of 16) -> at stride 4: class
+              logits [N,7,H/4,W/4], instance-centre heat map [N,1,H/4,W/4] (sigmoid), offsets to
+              the instance centre [N,2,H/4,W/4] (x, y, canvas pixels) (contract detector/2)
 """
 from __future__ import annotations
 
@@ -244,6 +248,45 @@ class DetectorNet(nn.Module):
         y = self.fuse8(torch.cat([F.interpolate(c, size=d8.shape[2:], mode="bilinear", align_corners=False), d8], 1))
         y = self.fuse4(torch.cat([F.interpolate(y, size=d4.shape[2:], mode="bilinear", align_corners=False), d4], 1))
         return F.interpolate(self.head(y), size=(h, wd), mode="bilinear", align_corners=False)
+
+
+class DetectorNetV2(nn.Module):
+    """Centre-and-offset instance segmentation (Panoptic-DeepLab's grouping on a Fast-SCNN-style
+    trunk): downsample to 1/4 and 1/8, a context branch at 1/16 with image-level pooling, fused
+    back to 1/4, where three heads predict per cell the class (7 logits, 0 = background), the
+    heat map of instance centres (CenterNet-style peaks, the instance score) and the vector from
+    the cell to its instance's centre. Rust groups the foreground pixels of the full-resolution
+    image by the centre their vote lands nearest (src/pipeline/detector/centers.rs)."""
+
+    STRIDE = 4
+    SIZE_MULTIPLE = 16
+
+    def __init__(self, width: int = 24):
+        super().__init__()
+        w = width
+        self.down = nn.Sequential(ConvBnRelu(3, w, 2), ConvBnRelu(w, 2 * w, 2), ConvBnRelu(2 * w, 2 * w))  # /4
+        self.down8 = nn.Sequential(BasicBlock(2 * w, 3 * w, 2), BasicBlock(3 * w, 3 * w, 1))  # /8
+        self.context = nn.Sequential(BasicBlock(3 * w, 4 * w, 2), BasicBlock(4 * w, 4 * w, 1), BasicBlock(4 * w, 4 * w, 1))  # /16
+        self.image_pool = nn.Sequential(nn.Conv2d(4 * w, 4 * w, 1, bias=False), nn.BatchNorm2d(4 * w), nn.ReLU(inplace=True))
+        self.fuse8 = ConvBnRelu(4 * w + 3 * w, 3 * w)
+        self.fuse4 = ConvBnRelu(3 * w + 2 * w, 2 * w)
+        self.semantic = nn.Sequential(ConvBnRelu(2 * w, w), nn.Conv2d(w, NUM_CLASSES + 1, 1))
+        self.instance = ConvBnRelu(2 * w, w)
+        self.center = nn.Conv2d(w, 1, 1)
+        self.offset = nn.Conv2d(w, 2, 1)
+        # CenterNet's prior: the heat map starts near 0.01 everywhere.
+        nn.init.constant_(self.center.bias, -4.6)
+
+    def forward(self, x):
+        d4 = self.down(x)
+        d8 = self.down8(d4)
+        c = self.context(d8)
+        c = c + self.image_pool(c.mean(dim=(2, 3), keepdim=True))
+        y = self.fuse8(torch.cat([F.interpolate(c, size=d8.shape[2:], mode="bilinear", align_corners=False), d8], 1))
+        y = self.fuse4(torch.cat([F.interpolate(y, size=d4.shape[2:], mode="bilinear", align_corners=False), d4], 1))
+        inst = self.instance(y)
+        # Offsets in canvas pixels; the layer predicts them in units of 16 px.
+        return self.semantic(y), torch.sigmoid(self.center(inst)), 16.0 * self.offset(inst)
 
 
 def rotation_about_y(angle: float) -> torch.Tensor:

@@ -11,10 +11,11 @@ if ! command -v npm >/dev/null 2>&1; then
 fi
 npm ci --prefix scripts/gltf-validator --no-audit --no-fund --loglevel=error
 # numpy and pycocotools for scripts/convert_nocs_pkl.py's tests (real NOCS/SPD pickles hold numpy
-# arrays; the RLE is checked against pycocotools): a project-local venv, pinned; tests/
-# integration/convert_nocs.rs fails without it. Idempotent: the stamp names the pinned set.
+# arrays; the RLE is checked against pycocotools) and `msos detect`'s results; trimesh, the
+# external reader the output meshes must be watertight in: a project-local venv, pinned; tests/
+# integration/convert_nocs.rs, detect.rs and meshes.rs fail without it. Idempotent: the stamp names the pinned set.
 TEST_VENV=.venv-test
-TEST_PYTHON_PACKAGES="numpy==2.4.6 pycocotools==2.0.11"
+TEST_PYTHON_PACKAGES="numpy==2.4.6 pycocotools==2.0.11 trimesh==4.12.2"
 if [[ "$(cat "$TEST_VENV/.msos-packages" 2>/dev/null)" != "$TEST_PYTHON_PACKAGES" ]]; then
   echo "test.sh: installing $TEST_PYTHON_PACKAGES into $TEST_VENV/"
   rm -rf "$TEST_VENV"

@@ -15,7 +15,7 @@ val_scenes=${VAL_SCENES:-30}
 train_seed=1
 val_seed=1001
 py=.venv/bin/python
-[[ -x $py ]] || { echo "no .venv: python3 -m venv .venv && .venv/bin/pip install torch numpy safetensors onnx onnxruntime==1.32.0" >&2; exit 1; }
+[[ -x $py ]] || { echo "no .venv: python3 -m venv .venv && .venv/bin/pip install torch numpy safetensors onnx onnxruntime==1.32.0 pillow" >&2; exit 1; }
 
 bash scripts/setup.sh
 cargo build --release --locked
@@ -33,13 +33,23 @@ $msos crops "$work/synth_train2" --split train --out "$work/crops2" --size 96
 $py scripts/train.py --model msos --data "$work/crops" --out "$work/runs/msos" --epochs 10 --threads 1 &
 $py scripts/train.py --model nocs --data "$work/crops" --out "$work/runs/nocs" --epochs 8 --threads 1 &
 wait
-# The detector: 10 epochs, then 8 more from those weights with a fresh schedule at lr 1e-3, then
-# 12 more at lr 5e-4 (each stage was run after looking at the previous one's validation figures).
-$py scripts/train.py --model detector --data "$work/crops" --out "$work/runs/detector" --epochs 10 --batch 8 --threads 2
-$py scripts/train.py --model detector --data "$work/crops" --out "$work/runs/detector_ft" --epochs 8 --batch 8 --threads 2 \
-  --lr 1e-3 --init "$work/runs/detector/last.pt"
-$py scripts/train.py --model detector --data "$work/crops" --out "$work/runs/detector_ft2" --epochs 12 --batch 8 --threads 2 \
-  --lr 5e-4 --init "$work/runs/detector_ft/last.pt"
+# The detector (detector/2): synth v2 with real photographs as textures and per-frame focal
+# lengths, plus the photo bank's photographs as pure negatives (none shows the six classes).
+# Three stages, each run after reading the previous one's figures (models/README.md says why):
+# 4 epochs of a 9-epoch schedule at lr 2e-3 with the cross-entropy over all cells only; then
+# 1 epoch of a 5-epoch schedule at lr 1e-3 with the object cells' cross-entropy added
+# (weight 1); then 8 epochs at lr 1e-3 with weight 2.
+bash scripts/photo_bank/build.sh "$work/photos"
+$msos synth --out "$work/det2/train" --split train --scenes 1200 --frames-per-scene 4 --seed 11 \
+  --photos "$work/photos" --focal-px 400:1600
+$msos crops "$work/det2/train" --split train --out "$work/det2/train_shards" --no-instances
+det2=(--model detector2 --data "$work/det2/train_shards" --batch 16 --width 20 --negatives "$work/photos"
+      --negative-fraction 0.2 --threads 2)
+$py scripts/train.py "${det2[@]}" --out "$work/runs/detector2_stage1" --epochs 9 --lr 2e-3 --object-class-weight 0 --stop-epoch 4
+$py scripts/train.py "${det2[@]}" --out "$work/runs/detector2_s2a" --epochs 5 --lr 1e-3 --object-class-weight 1 --stop-epoch 1 \
+  --init "$work/runs/detector2_stage1/last.pt"
+$py scripts/train.py "${det2[@]}" --out "$work/runs/detector2_s3" --epochs 8 --lr 1e-3 --object-class-weight 2 \
+  --init "$work/runs/detector2_s2a/last.pt"
 
 # MSOS, second stage: 6 epochs on the varied set from the first stage's weights.
 $py scripts/train.py --model msos --data "$work/crops2" --out "$work/runs/msos_div" --epochs 6 --lr 5e-4 --threads 1 \
@@ -50,6 +60,6 @@ $py scripts/train.py --model refine --data "$work/crops" --out "$work/runs/refin
 $py scripts/export_onnx.py --checkpoint "$work/runs/msos_div/last.pt" --out models/msos.onnx --data-seed "$train_seed,2"
 $py scripts/export_onnx.py --checkpoint "$work/runs/refine/last.pt" --out models/refine.onnx --data-seed $train_seed
 $py scripts/export_onnx.py --checkpoint "$work/runs/nocs/last.pt" --out models/nocs.onnx --data-seed $train_seed
-$py scripts/export_onnx.py --checkpoint "$work/runs/detector_ft2/last.pt" --out models/detector.onnx --data-seed $train_seed
+$py scripts/export_onnx.py --checkpoint "$work/runs/detector2_s3/last.pt" --out models/detector.onnx --data-seed 11
 $msos check-models "$work/synth_val" --split val --models models --json "$work/val_metrics.json"
 sha256sum models/*.onnx

@@ -9,11 +9,15 @@ use super::progress::progress_bar;
 use crate::dataset::frame::{read_frame, DepthChoice, GtChoice, ReadOptions};
 use crate::dataset::layout::{list_frames, DatasetSpec};
 use crate::dataset::writer::read_obj_model;
-use crate::eval::networks::{mask_iou, nocs_error, relative_error, spread, voxel_iou, Spread};
+use crate::eval::networks::{nocs_error, relative_error, spread, voxel_iou, Spread};
 use crate::io::atomic::write_atomic;
 use crate::pipeline::batch::instance_mask;
 use crate::pipeline::crop::CropConfig;
-use crate::pipeline::detector::DetectorConfig;
+use crate::eval::detection::{match_masks, LabelledMask, MaskMatches};
+use crate::io::detections::{read_detections, DetectionOptions};
+use crate::io::photo::read_photo;
+use crate::pipeline::detector::{Detection, DetectorConfig};
+use crate::pipeline::models::detector::DetectorModel;
 use crate::pipeline::predict::lift::{lift_mesh, LiftConfig};
 use crate::pipeline::predict::shape::{mesh_from_voxel_logits, ShapeConfig};
 use crate::pipeline::refine::CropProjection;
@@ -31,8 +35,15 @@ use crate::pipeline::training::{instance_sample, SampleConfig};
 /// mesh (Mesh R-CNN's metrics, in the normalised view frame: unit = the object's box diagonal)
 /// before and after the graph-conv refinement. Prints a table and optionally writes JSON.
 ///
-/// Example:
+/// With --negatives and --positives the detector is also run on real photographs: a folder of
+/// photos that show none of the six classes (detections per photo, each one false) and a COCO
+/// annotation file of hand-drawn objects (recall at mask IoU 0.5 and the mean best IoU; the
+/// images are found by file_name next to the file).
+///
+/// Examples:
 ///   msos check-models data/synth_val --split val --json val_metrics.json
+///   msos check-models data/synth_val --detector-only \
+///       --negatives tests/data/photos/negatives --positives tests/data/photos/positives/annotations.json
 #[derive(Debug, clap::Args)]
 #[command(verbatim_doc_comment)]
 pub struct CheckModelsArgs {
@@ -53,6 +64,15 @@ pub struct CheckModelsArgs {
     /// Write the figures as JSON here.
     #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
+    /// Measure the detector only (no MSOS, NOCS or refinement figures; much faster).
+    #[arg(long)]
+    pub detector_only: bool,
+    /// A folder of real photographs with none of the six classes (JPEG/PNG).
+    #[arg(long, value_name = "DIR")]
+    pub negatives: Option<PathBuf>,
+    /// A COCO annotation file of real photographs' objects (images next to it, by file_name).
+    #[arg(long, value_name = "FILE")]
+    pub positives: Option<PathBuf>,
 }
 
 /// Visible pixels from which a GT instance counts as large in the recall breakdown.
@@ -85,12 +105,133 @@ struct Figures {
     empty_shapes: usize,
     nocs_error_mean: f64,
     evaluated_instances: usize,
+    /// The detector's score threshold the figures above are at.
+    detector_score_threshold: f32,
+    /// Detections down to a score of [`CALIBRATION_FLOOR`] in score bins: how many, and the
+    /// fraction that match a GT object of their class at mask IoU ≥ 0.5.
+    detector_calibration: Vec<CalibrationBin>,
+    /// The detector on real photographs (--negatives, --positives).
+    real_photos: Option<RealPhotoFigures>,
+}
+
+#[derive(Debug, Default, serde::Serialize)]
+struct CalibrationBin {
+    score_from: f32,
+    score_to: f32,
+    detections: usize,
+    precision_at_iou50: f64,
+}
+
+/// The lowest score the calibration bins look at.
+const CALIBRATION_FLOOR: f32 = 0.05;
+
+/// The detector's figures over synthetic frames: recall, precision and mean best IoU at the
+/// model's default threshold, and the precision per score bin (detections down to
+/// [`CALIBRATION_FLOOR`]).
+struct DetectorTally<'a> {
+    detector: &'a DetectorModel,
+    threshold: f32,
+    gt: usize,
+    gt_large: usize,
+    found: usize,
+    found_large: usize,
+    detections: usize,
+    hits: usize,
+    best_ious: Vec<f64>,
+    /// (score, hit) of every detection down to the calibration floor.
+    scored: Vec<(f32, bool)>,
+}
+
+impl<'a> DetectorTally<'a> {
+    fn new(detector: &'a DetectorModel) -> Self {
+        Self {
+            detector,
+            threshold: detector.default_score_threshold(),
+            gt: 0,
+            gt_large: 0,
+            found: 0,
+            found_large: 0,
+            detections: 0,
+            hits: 0,
+            best_ious: Vec::new(),
+            scored: Vec::new(),
+        }
+    }
+
+    fn add(&mut self, frame: &crate::dataset::Frame) -> anyhow::Result<()> {
+        let (w, h) = (frame.color.width(), frame.color.height());
+        let config = DetectorConfig { score_threshold: Some(CALIBRATION_FLOOR.min(self.threshold)), ..DetectorConfig::default() };
+        let all = self.detector.detect(frame.color.as_raw(), w, h, &config)?;
+        let gt_masks: Vec<Vec<bool>> = frame.instances.iter().map(|i| instance_mask(frame, i.instance_id)).collect();
+        let all_matches = match_frame(frame, &gt_masks, &all);
+        self.scored.extend(all.iter().zip(&all_matches.detection_hits).map(|(d, &hit)| (d.score, hit)));
+        let kept: Vec<Detection> = all.into_iter().filter(|d| d.score >= self.threshold).collect();
+        let matches = match_frame(frame, &gt_masks, &kept);
+        self.detections += kept.len();
+        self.hits += matches.detection_hits.iter().filter(|h| **h).count();
+        for (instance, &best) in frame.instances.iter().zip(&matches.best_iou) {
+            self.gt += 1;
+            self.best_ious.push(best);
+            self.found += usize::from(best >= 0.5);
+            if instance.pixel_count >= LARGE_PX {
+                self.gt_large += 1;
+                self.found_large += usize::from(best >= 0.5);
+            }
+        }
+        Ok(())
+    }
+
+    fn finish(&self, figures: &mut Figures) {
+        figures.gt_instances = self.gt;
+        figures.large_gt_instances = self.gt_large;
+        figures.detections = self.detections;
+        figures.detector_recall_at_iou50 = self.found as f64 / self.gt.max(1) as f64;
+        figures.detector_recall_at_iou50_large = self.found_large as f64 / self.gt_large.max(1) as f64;
+        figures.detector_precision_at_iou50 = self.hits as f64 / self.detections.max(1) as f64;
+        figures.detector_mean_best_mask_iou = if self.best_ious.is_empty() { f64::NAN } else { self.best_ious.iter().sum::<f64>() / self.best_ious.len() as f64 };
+        figures.detector_score_threshold = self.threshold;
+        let edges = [CALIBRATION_FLOOR, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0001];
+        figures.detector_calibration = edges
+            .windows(2)
+            .map(|e| {
+                let inside: Vec<bool> = self.scored.iter().filter(|(s, _)| *s >= e[0] && *s < e[1]).map(|(_, hit)| *hit).collect();
+                CalibrationBin {
+                    score_from: e[0],
+                    score_to: e[1].min(1.0),
+                    detections: inside.len(),
+                    precision_at_iou50: inside.iter().filter(|h| **h).count() as f64 / inside.len().max(1) as f64,
+                }
+            })
+            .collect();
+    }
+}
+
+#[derive(Debug, Default, serde::Serialize)]
+struct RealPhotoFigures {
+    negative_photos: usize,
+    negative_detections: usize,
+    negative_detections_per_photo: f64,
+    /// Per negative photo with detections: file name and count.
+    negative_photos_with_detections: Vec<(String, usize)>,
+    positive_photos: usize,
+    positive_objects: usize,
+    positive_detections: usize,
+    positive_recall_at_iou50: f64,
+    positive_precision_at_iou50: f64,
+    positive_mean_best_mask_iou: f64,
+    /// Per positive object: image, category, best IoU.
+    positive_objects_best_iou: Vec<(String, String, f64)>,
 }
 
 pub fn run(args: CheckModelsArgs) -> anyhow::Result<super::ExitCode> {
     let dir = args.models.clone().unwrap_or_else(default_models_dir);
     let runtime = RuntimeConfig { library_path: args.ort_lib.clone(), threads: None };
     // The networks (crop sizes and voxel grids checked against each other), refine and detector.
+    if args.detector_only {
+        let runtime = crate::pipeline::runtime::Runtime::global(&runtime)?;
+        let detector = DetectorModel::load(runtime, &dir.join("detector.onnx"))?;
+        return check_detector(&args, &detector);
+    }
     let models = LoadedModels::load(&ModelsRequest { runtime: &runtime, dir: &dir, refine: true, detector: true })?;
     let (msos, nocs) = (&models.networks.msos, &models.networks.nocs);
     let refine = models.networks.refine.as_ref().context("refine.onnx is not loaded")?;
@@ -107,7 +248,7 @@ pub fn run(args: CheckModelsArgs) -> anyhow::Result<super::ExitCode> {
     let options = ReadOptions { coord: true, depth: DepthChoice::Skip, gt: GtChoice::Required };
 
     let mut figures = Figures { frames: frames.len(), ..Figures::default() };
-    let (mut found, mut found_large, mut true_dets, mut best_ious) = (0usize, 0usize, 0usize, Vec::new());
+    let mut tally = DetectorTally::new(detector);
     let (mut z_err, mut r_err, mut vox, mut noc) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let (mut cubified, mut refined, mut lifted_r_err) = (Vec::new(), Vec::new(), Vec::new());
     // Seeded surface sampling, so the figures are reproducible.
@@ -116,28 +257,7 @@ pub fn run(args: CheckModelsArgs) -> anyhow::Result<super::ExitCode> {
     let progress = progress_bar(frames.len() as u64, "frames");
     for id in &frames {
         let frame = read_frame(&spec, id, &options)?;
-        let (w, h) = (frame.color.width(), frame.color.height());
-        let detections = detector.detect(frame.color.as_raw(), w, h, &DetectorConfig::default())?;
-        figures.detections += detections.len();
-        let gt_masks: Vec<Vec<bool>> = frame.instances.iter().map(|i| instance_mask(&frame, i.instance_id)).collect();
-        for (instance, gt_mask) in frame.instances.iter().zip(&gt_masks) {
-            figures.gt_instances += 1;
-            let best = detections
-                .iter()
-                .filter(|d| d.category == instance.category)
-                .filter_map(|d| mask_iou(&d.mask, gt_mask))
-                .fold(0.0, f64::max);
-            best_ious.push(best);
-            found += usize::from(best >= 0.5);
-            if instance.pixel_count >= LARGE_PX {
-                figures.large_gt_instances += 1;
-                found_large += usize::from(best >= 0.5);
-            }
-        }
-        for d in &detections {
-            let hit = frame.instances.iter().zip(&gt_masks).any(|(i, m)| i.category == d.category && mask_iou(&d.mask, m).is_some_and(|iou| iou >= 0.5));
-            true_dets += usize::from(hit);
-        }
+        tally.add(&frame)?;
 
         let mut samples = Vec::new();
         for instance in &frame.instances {
@@ -188,10 +308,7 @@ pub fn run(args: CheckModelsArgs) -> anyhow::Result<super::ExitCode> {
     }
     progress.finish_and_clear();
     let mean = |v: &[f64]| if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 };
-    figures.detector_recall_at_iou50 = found as f64 / figures.gt_instances.max(1) as f64;
-    figures.detector_recall_at_iou50_large = found_large as f64 / figures.large_gt_instances.max(1) as f64;
-    figures.detector_precision_at_iou50 = true_dets as f64 / figures.detections.max(1) as f64;
-    figures.detector_mean_best_mask_iou = mean(&best_ious);
+    tally.finish(&mut figures);
     figures.depth_rel_error = spread(&z_err);
     figures.radius_rel_error = spread(&r_err);
     figures.lifted_radius_rel_error = spread(&lifted_r_err);
@@ -215,6 +332,9 @@ pub fn run(args: CheckModelsArgs) -> anyhow::Result<super::ExitCode> {
     );
     println!("| detector precision at mask IoU 0.5 | {:.3} |", figures.detector_precision_at_iou50);
     println!("| detector mean best mask IoU per GT | {:.3} |", figures.detector_mean_best_mask_iou);
+    print_calibration(&figures);
+    figures.real_photos = real_photo_figures(&args, detector)?;
+    print_real_photos(figures.real_photos.as_ref());
     println!("| depth Z relative error ({} crops) | {} |", figures.evaluated_instances, show(&figures.depth_rel_error));
     println!("| radius R relative error | {} |", show(&figures.radius_rel_error));
     println!("| radius R relative error after the lift's box fit ({} crops) | {} |", lifted_r_err.len(), show(&figures.lifted_radius_rel_error));
@@ -235,4 +355,138 @@ pub fn run(args: CheckModelsArgs) -> anyhow::Result<super::ExitCode> {
         write_atomic(path, serde_json::to_string_pretty(&figures)?.as_bytes()).with_context(|| format!("writing {}", path.display()))?;
     }
     Ok(super::ExitCode::Success)
+}
+
+/// GT masks of a frame against its detections.
+fn match_frame(frame: &crate::dataset::Frame, gt_masks: &[Vec<bool>], detections: &[Detection]) -> MaskMatches {
+    let gt: Vec<LabelledMask> = frame.instances.iter().zip(gt_masks).map(|(i, m)| LabelledMask { category: i.category, mask: m }).collect();
+    let dets: Vec<LabelledMask> = detections.iter().map(|d| LabelledMask { category: d.category, mask: &d.mask }).collect();
+    match_masks(&dets, &gt, 0.5)
+}
+
+/// `--detector-only`: the detector's figures on the synthetic frames and the real photographs.
+fn check_detector(args: &CheckModelsArgs, detector: &DetectorModel) -> anyhow::Result<super::ExitCode> {
+    let spec = DatasetSpec::synth(&args.dataset, &args.split).with_context(|| format!("data set {}", args.dataset.display()))?;
+    let mut frames = list_frames(&spec)?;
+    if let Some(limit) = args.limit {
+        frames.truncate(limit);
+    }
+    if frames.is_empty() {
+        bail!("no frames in {}", spec.split_dir.display());
+    }
+    let options = ReadOptions { coord: false, depth: DepthChoice::Skip, gt: GtChoice::Required };
+    let mut figures = Figures { frames: frames.len(), ..Figures::default() };
+    let mut tally = DetectorTally::new(detector);
+    let progress = progress_bar(frames.len() as u64, "frames");
+    for id in &frames {
+        let frame = read_frame(&spec, id, &options)?;
+        tally.add(&frame)?;
+        progress.inc(1);
+    }
+    progress.finish_and_clear();
+    tally.finish(&mut figures);
+    println!("| metric | value |\n|---|---|");
+    println!("| frames / GT instances / detections | {} / {} / {} |", figures.frames, figures.gt_instances, figures.detections);
+    println!("| detector recall at mask IoU 0.5 | {:.3} |", figures.detector_recall_at_iou50);
+    println!(
+        "| detector recall at mask IoU 0.5, GT ≥ {LARGE_PX} px ({} instances) | {:.3} |",
+        figures.large_gt_instances, figures.detector_recall_at_iou50_large
+    );
+    println!("| detector precision at mask IoU 0.5 | {:.3} |", figures.detector_precision_at_iou50);
+    println!("| detector mean best mask IoU per GT | {:.3} |", figures.detector_mean_best_mask_iou);
+    print_calibration(&figures);
+    figures.real_photos = real_photo_figures(args, detector)?;
+    print_real_photos(figures.real_photos.as_ref());
+    if let Some(path) = &args.json {
+        write_atomic(path, serde_json::to_string_pretty(&figures)?.as_bytes()).with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(super::ExitCode::Success)
+}
+
+/// The detector on `--negatives` and `--positives` (None when neither is given).
+fn real_photo_figures(args: &CheckModelsArgs, detector: &DetectorModel) -> anyhow::Result<Option<RealPhotoFigures>> {
+    if args.negatives.is_none() && args.positives.is_none() {
+        return Ok(None);
+    }
+    let mut fig = RealPhotoFigures::default();
+    if let Some(dir) = &args.negatives {
+        let mut photos: Vec<PathBuf> = std::fs::read_dir(dir)
+            .with_context(|| format!("reading --negatives {}", dir.display()))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|x| matches!(x.to_string_lossy().to_ascii_lowercase().as_str(), "jpg" | "jpeg" | "png")))
+            .collect();
+        photos.sort();
+        if photos.is_empty() {
+            bail!("--negatives {}: no JPEG or PNG files", dir.display());
+        }
+        for path in &photos {
+            let photo = read_photo(path)?;
+            let n = detector.detect(photo.as_raw(), photo.width(), photo.height(), &DetectorConfig::default())?.len();
+            fig.negative_photos += 1;
+            fig.negative_detections += n;
+            if n > 0 {
+                fig.negative_photos_with_detections.push((path.file_name().unwrap_or_default().to_string_lossy().into_owned(), n));
+            }
+        }
+        fig.negative_detections_per_photo = fig.negative_detections as f64 / fig.negative_photos as f64;
+    }
+    if let Some(file) = &args.positives {
+        let text = std::fs::read_to_string(file).with_context(|| format!("reading --positives {}", file.display()))?;
+        let value: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("--positives {} is not JSON", file.display()))?;
+        let images = value.get("images").and_then(|v| v.as_array()).with_context(|| format!("--positives {}: no `images` list (a COCO annotation file is expected)", file.display()))?;
+        let folder = file.parent().unwrap_or(std::path::Path::new("."));
+        let (mut found, mut hits, mut ious) = (0usize, 0usize, Vec::new());
+        for image in images {
+            let name = image.get("file_name").and_then(|v| v.as_str()).with_context(|| format!("--positives {}: an image without file_name", file.display()))?;
+            let path = folder.join(name);
+            let photo = read_photo(&path)?;
+            let (w, h) = photo.dimensions();
+            let options = DetectionOptions { image_file_name: Some(name.to_owned()), ..DetectionOptions::default() };
+            let gt = read_detections(file, w, h, &options).with_context(|| format!("annotations of {name}"))?;
+            let detections = detector.detect(photo.as_raw(), w, h, &DetectorConfig::default())?;
+            let gt_masks: Vec<LabelledMask> = gt.detections.iter().map(|g| LabelledMask { category: g.category, mask: &g.mask }).collect();
+            let dets: Vec<LabelledMask> = detections.iter().map(|d| LabelledMask { category: d.category, mask: &d.mask }).collect();
+            let m = match_masks(&dets, &gt_masks, 0.5);
+            fig.positive_photos += 1;
+            fig.positive_objects += gt_masks.len();
+            fig.positive_detections += detections.len();
+            found += m.found(0.5);
+            hits += m.detection_hits.iter().filter(|h| **h).count();
+            for (g, &best) in gt.detections.iter().zip(&m.best_iou) {
+                ious.push(best);
+                fig.positive_objects_best_iou.push((name.to_owned(), g.category.name().to_owned(), best));
+            }
+        }
+        fig.positive_recall_at_iou50 = found as f64 / fig.positive_objects.max(1) as f64;
+        fig.positive_precision_at_iou50 = hits as f64 / fig.positive_detections.max(1) as f64;
+        fig.positive_mean_best_mask_iou = if ious.is_empty() { f64::NAN } else { ious.iter().sum::<f64>() / ious.len() as f64 };
+    }
+    Ok(Some(fig))
+}
+
+fn print_real_photos(fig: Option<&RealPhotoFigures>) {
+    let Some(fig) = fig else { return };
+    if fig.negative_photos > 0 {
+        println!(
+            "| real negatives: detections per photo ({} photos, {} detections) | {:.3} |",
+            fig.negative_photos, fig.negative_detections, fig.negative_detections_per_photo
+        );
+    }
+    if fig.positive_photos > 0 {
+        println!(
+            "| real positives: recall / precision at mask IoU 0.5 ({} objects in {} photos, {} detections) | {:.3} / {:.3} |",
+            fig.positive_objects, fig.positive_photos, fig.positive_detections, fig.positive_recall_at_iou50, fig.positive_precision_at_iou50
+        );
+        println!("| real positives: mean best mask IoU | {:.3} |", fig.positive_mean_best_mask_iou);
+    }
+}
+
+fn print_calibration(figures: &Figures) {
+    let bins: Vec<String> = figures
+        .detector_calibration
+        .iter()
+        .filter(|b| b.detections > 0)
+        .map(|b| format!("{:.2}–{:.2}: {:.2} of {}", b.score_from, b.score_to, b.precision_at_iou50, b.detections))
+        .collect();
+    println!("| detector precision per score bin (threshold {}) | {} |", figures.detector_score_threshold, bins.join("; "));
 }

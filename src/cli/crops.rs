@@ -13,7 +13,9 @@ use crate::dataset::writer::read_obj_model;
 use crate::io::atomic::write_atomic;
 use crate::io::shards::Shard;
 use crate::pipeline::crop::{CropConfig, INPUT_CHANNELS, RGB_MEAN, RGB_STD};
-use crate::pipeline::training::{detector_sample, instance_sample, InstanceSample, SampleConfig, Skip};
+use crate::pipeline::training::{
+    detector_sample, detector_sample_v2, instance_sample, DetectorSample, DetectorSampleV2, InstanceSample, SampleConfig, Skip, MAX_DETECTOR_INSTANCES,
+};
 
 /// Write training shards (safetensors) from a data set made by `msos synth`.
 ///
@@ -25,12 +27,18 @@ use crate::pipeline::training::{detector_sample, instance_sample, InstanceSample
 /// refinement stage's coarse meshes (`coarse_vertices` f32 [ΣV,3], `coarse_faces` i32 [ΣF,3],
 /// `coarse_edges` i32 [ΣE,2], local indices, with `vertex_offsets`/`face_offsets`/`edge_offsets`
 /// i64 [N+1]), `projection` f32 [N,5] and the GT surface `target_points`/`target_normals` f32
-/// [N,S,3] (src/pipeline/training.rs explains them). Per frame (detector), `detector_NNNN.safetensors` holds `image` f32
-/// [N,3,H,W], `labels` u8 [N,H,W] (class ids) and `boundary` u8 [N,H,W]. `meta.json` records
-/// the preprocessing constants, which the export copies into each model's metadata.
+/// [N,S,3] (src/pipeline/training.rs explains them). Per frame (detector/2, the default),
+/// `detector2_NNNN.safetensors` holds `image` u8 [N,H,W,3] (the frame letterboxed into the
+/// WIDTHxHEIGHT canvas as inference scales it), `instances` u8 [N,H,W] (0 = background,
+/// distractor or padding, k = the frame's k-th object), `classes` u8 [N,65] (class id of object
+/// k at index k) and `content` i64 [N,2] (the image part's height and width); with
+/// `--detector v1`, `detector_NNNN.safetensors` holds detector/1's `image` f32 [N,3,H,W],
+/// `labels` u8 [N,H,W] (class ids) and `boundary` u8 [N,H,W]. `meta.json` records the
+/// preprocessing constants, which the export copies into each model's metadata.
 ///
 /// Example:
 ///   msos crops data/synth --split train --out data/crops --size 96
+///   msos crops data/synth --split train --out data/detector --no-instances
 #[derive(Debug, clap::Args)]
 #[command(verbatim_doc_comment)]
 pub struct CropsArgs {
@@ -49,9 +57,17 @@ pub struct CropsArgs {
     /// Voxel grid side V.
     #[arg(long, default_value_t = 32)]
     pub voxels: usize,
-    /// Detector working size, WIDTHxHEIGHT.
+    /// Detector samples to write: v2 (detector/2 canvases and instance maps), v1 (detector/1
+    /// inputs and labels) or none.
+    #[arg(long, value_enum, default_value_t = DetectorShards::V2)]
+    pub detector: DetectorShards,
+    /// Detector working size (v1) or canvas (v2), WIDTHxHEIGHT.
     #[arg(long, default_value = "320x240")]
     pub detector_size: String,
+    /// Write no per-instance crops or refinement shards (detector samples only; much faster,
+    /// and needs neither coord maps nor meshes).
+    #[arg(long)]
+    pub no_instances: bool,
     /// Frames per shard.
     #[arg(long, default_value_t = 256)]
     pub frames_per_shard: usize,
@@ -60,10 +76,21 @@ pub struct CropsArgs {
     pub min_pixels: usize,
 }
 
+/// Which detector samples `msos crops` writes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum DetectorShards {
+    V1,
+    V2,
+    None,
+}
+
 pub fn run(args: CropsArgs) -> anyhow::Result<super::ExitCode> {
     let (det_w, det_h) = parse_size(&args.detector_size).with_context(|| format!("--detector-size {}", args.detector_size))?;
     if args.size < 16 || args.size % 16 != 0 {
         bail!("--size must be a positive multiple of 16 (the networks downsample by 16), got {}", args.size);
+    }
+    if args.no_instances && args.detector == DetectorShards::None {
+        bail!("--no-instances with --detector none writes nothing");
     }
     if args.voxels == 0 || args.frames_per_shard == 0 {
         bail!("--voxels and --frames-per-shard must be positive");
@@ -75,7 +102,7 @@ pub fn run(args: CropsArgs) -> anyhow::Result<super::ExitCode> {
     }
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     let config = SampleConfig { crop: CropConfig::new(args.size), voxel_size: args.voxels, min_pixels: args.min_pixels };
-    let options = ReadOptions { coord: true, depth: DepthChoice::Skip, gt: GtChoice::Required };
+    let options = ReadOptions { coord: !args.no_instances, depth: DepthChoice::Skip, gt: GtChoice::Required };
 
     let start = Instant::now();
     let progress = progress_bar(frames.len() as u64, "frames");
@@ -87,33 +114,39 @@ pub fn run(args: CropsArgs) -> anyhow::Result<super::ExitCode> {
                 let frame = read_frame(&spec, id, &options)?;
                 let mut samples = Vec::new();
                 let mut skips = 0usize;
-                for instance in &frame.instances {
-                    let mesh = read_obj_model(&args.dataset, &args.split, &instance.model).context("reading a GT mesh")?;
-                    match instance_sample(&frame, instance, &mesh, &config)? {
-                        Ok(sample) => samples.push(sample),
-                        Err(Skip::TooSmall { .. } | Skip::NoGroundTruth) => skips += 1,
+                if !args.no_instances {
+                    for instance in &frame.instances {
+                        let mesh = read_obj_model(&args.dataset, &args.split, &instance.model).context("reading a GT mesh")?;
+                        match instance_sample(&frame, instance, &mesh, &config)? {
+                            Ok(sample) => samples.push(sample),
+                            Err(Skip::TooSmall { .. } | Skip::NoGroundTruth) => skips += 1,
+                        }
                     }
                 }
-                let detector = detector_sample(&frame, det_w, det_h);
+                let detector = match args.detector {
+                    DetectorShards::V1 => DetectorSamples::V1(detector_sample(&frame, det_w, det_h)),
+                    DetectorShards::V2 => DetectorSamples::V2(detector_sample_v2(&frame, det_w, det_h)),
+                    DetectorShards::None => DetectorSamples::None,
+                };
                 progress.inc(1);
                 anyhow::Ok((samples, skips, detector))
             })
             .collect::<Result<Vec<_>, _>>()?;
         let mut crops: Vec<InstanceSample> = Vec::new();
-        let mut detector = Shard::new();
-        let (mut images, mut labels, mut boundary) = (Vec::new(), Vec::new(), Vec::new());
+        let mut detector = Vec::new();
         for (samples, skips, det) in per_frame {
             skipped += skips;
             crops.extend(samples);
-            images.extend(det.image);
-            labels.extend(det.labels);
-            boundary.extend(det.boundary);
+            detector.push(det);
         }
-        let n = chunk.len();
-        detector.add_f32("image", &[n, 3, det_h, det_w], &images)?;
-        detector.add_u8("labels", &[n, det_h, det_w], &labels)?;
-        detector.add_u8("boundary", &[n, det_h, det_w], &boundary)?;
-        detector.write(&args.out.join(format!("detector_{shard_index:04}.safetensors")))?;
+        match args.detector {
+            DetectorShards::V1 => detector_shard_v1(&detector, det_w, det_h)?.write(&args.out.join(format!("detector_{shard_index:04}.safetensors")))?,
+            DetectorShards::V2 => detector_shard_v2(&detector, det_w, det_h)?.write(&args.out.join(format!("detector2_{shard_index:04}.safetensors")))?,
+            DetectorShards::None => {}
+        }
+        if args.no_instances {
+            continue;
+        }
         instances += crops.len();
         crops_shard(&crops, &config)?.write(&args.out.join(format!("crops_{shard_index:04}.safetensors")))?;
         refine_shard(&crops)?.write(&args.out.join(format!("refine_{shard_index:04}.safetensors")))?;
@@ -134,6 +167,8 @@ pub fn run(args: CropsArgs) -> anyhow::Result<super::ExitCode> {
         "rgb_std": RGB_STD,
         "image_width": det_w,
         "image_height": det_h,
+        "detector_samples": format!("{:?}", args.detector).to_lowercase(),
+        "max_detector_instances": MAX_DETECTOR_INSTANCES,
         "data_seed": read_synth_seed(&args.dataset, &args.split),
     });
     let meta_path = args.out.join("meta.json");
@@ -145,6 +180,34 @@ pub fn run(args: CropsArgs) -> anyhow::Result<super::ExitCode> {
         start.elapsed().as_secs_f64()
     );
     Ok(super::ExitCode::Success)
+}
+
+/// One frame's detector sample, of the kind `--detector` asks for.
+enum DetectorSamples {
+    V1(DetectorSample),
+    V2(DetectorSampleV2),
+    None,
+}
+
+fn detector_shard_v1(samples: &[DetectorSamples], w: usize, h: usize) -> anyhow::Result<Shard> {
+    let samples: Vec<&DetectorSample> = samples.iter().filter_map(|s| if let DetectorSamples::V1(s) = s { Some(s) } else { None }).collect();
+    let n = samples.len();
+    let mut shard = Shard::new();
+    shard.add_f32("image", &[n, 3, h, w], &samples.iter().flat_map(|s| s.image.iter().copied()).collect::<Vec<_>>())?;
+    shard.add_u8("labels", &[n, h, w], &samples.iter().flat_map(|s| s.labels.iter().copied()).collect::<Vec<_>>())?;
+    shard.add_u8("boundary", &[n, h, w], &samples.iter().flat_map(|s| s.boundary.iter().copied()).collect::<Vec<_>>())?;
+    Ok(shard)
+}
+
+fn detector_shard_v2(samples: &[DetectorSamples], w: usize, h: usize) -> anyhow::Result<Shard> {
+    let samples: Vec<&DetectorSampleV2> = samples.iter().filter_map(|s| if let DetectorSamples::V2(s) = s { Some(s) } else { None }).collect();
+    let n = samples.len();
+    let mut shard = Shard::new();
+    shard.add_u8("image", &[n, h, w, 3], &samples.iter().flat_map(|s| s.image.iter().copied()).collect::<Vec<_>>())?;
+    shard.add_u8("instances", &[n, h, w], &samples.iter().flat_map(|s| s.instances.iter().copied()).collect::<Vec<_>>())?;
+    shard.add_u8("classes", &[n, MAX_DETECTOR_INSTANCES + 1], &samples.iter().flat_map(|s| s.classes.iter().copied()).collect::<Vec<_>>())?;
+    shard.add_i64("content", &[n, 2], &samples.iter().flat_map(|s| s.content.map(i64::from)).collect::<Vec<_>>())?;
+    Ok(shard)
 }
 
 fn crops_shard(crops: &[InstanceSample], config: &SampleConfig) -> anyhow::Result<Shard> {

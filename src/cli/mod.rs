@@ -9,6 +9,7 @@ use clap::{Parser, Subcommand};
 mod batch;
 mod check_models;
 mod crops;
+mod detect;
 mod doctor;
 mod eval;
 mod predict;
@@ -58,6 +59,8 @@ pub enum Command {
     CheckModels(check_models::CheckModelsArgs),
     /// Write training shards (safetensors) for scripts/train.py from a synthetic data set.
     Crops(crops::CropsArgs),
+    // Help text: the doc comment of `DetectArgs`.
+    Detect(detect::DetectArgs),
     /// Evaluate pose and size results with the NOCS benchmark (3D IoU AP, pose AP; legacy,
     /// aabb or oriented IoU), as a table, JSON and plots.
     Eval(eval::EvalArgs),
@@ -97,6 +100,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Batch(args) => batch::run(args),
         Command::CheckModels(args) => check_models::run(args),
         Command::Crops(args) => crops::run(args),
+        Command::Detect(args) => detect::run(args),
         Command::Eval(args) => eval::run(args),
         Command::Predict(args) => predict::run(args),
         Command::Synth(args) => synth::run(args),

@@ -11,6 +11,7 @@
 
 pub mod ap;
 pub mod depth;
+pub mod detection;
 pub mod error;
 pub mod matching;
 pub mod metrics;

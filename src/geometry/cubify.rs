@@ -8,8 +8,12 @@
 //!
 //! Voxels that touch only along an edge (or only at a corner) share that edge's (or corner's)
 //! vertices, which makes the edge non-manifold (four triangles) or the vertex a pinch point.
-//! Mesh R-CNN leaves these as they are and so does this module: the mesh stays watertight and
+//! [`cubify`] leaves these as they are (as Mesh R-CNN does): the mesh stays watertight and
 //! consistently oriented, and [`crate::geometry::voxel::voxelize`] of it returns the grid.
+//! [`close_non_manifold`] first fills the fewest voxels that remove every such contact, after
+//! which cubify's mesh is a closed 2-manifold: every edge in exactly two triangles (of opposite
+//! direction), every vertex's triangles one fan — what collision checkers and grasp planners
+//! need (trimesh's `is_watertight` and `is_winding_consistent`).
 
 use nalgebra::{Point3, Vector3};
 
@@ -78,6 +82,92 @@ pub fn cubify(grid: &VoxelGrid) -> Result<TriMesh, GeometryError> {
         }
     }
     TriMesh::new(positions, triangles)
+}
+
+/// Fills voxels until no two occupied voxels touch only along an edge or at a corner (and no
+/// two empty ones do), so that [`cubify`] gives a 2-manifold; returns how many were filled.
+///
+/// The test is per grid corner, on the 2×2×2 voxels around it (voxels outside the grid count
+/// as empty and are never filled): the surface around the corner is one disk exactly when the
+/// occupied voxels of the block are face-connected among themselves and so are the empty ones
+/// (a diagonal pair around an edge breaks one of the two). A corner that fails gets the
+/// smallest set of its block's empty in-grid voxels that mends it (fewest first, then lowest
+/// index: deterministic). Filling only adds voxels, so repeating the sweep until nothing changes
+/// terminates.
+pub fn close_non_manifold(grid: &mut VoxelGrid) -> usize {
+    let ok = manifold_blocks();
+    // Candidate fills in order of size, then value.
+    let mut order: Vec<u8> = (0..=255u8).collect();
+    order.sort_by_key(|m| (m.count_ones(), *m));
+    let n = grid.resolution() as isize;
+    let mut filled = 0usize;
+    loop {
+        let mut changed = false;
+        for cz in 0..=n {
+            for cy in 0..=n {
+                for cx in 0..=n {
+                    let (mut mask, mut allowed) = (0u8, 0u8);
+                    let cell = |bit: usize| (cx - 1 + (bit & 1) as isize, cy - 1 + ((bit >> 1) & 1) as isize, cz - 1 + ((bit >> 2) & 1) as isize);
+                    for bit in 0..8 {
+                        let (x, y, z) = cell(bit);
+                        if (0..n).contains(&x) && (0..n).contains(&y) && (0..n).contains(&z) {
+                            allowed |= 1 << bit;
+                            if grid.get(x as usize, y as usize, z as usize) {
+                                mask |= 1 << bit;
+                            }
+                        }
+                    }
+                    if ok[mask as usize] {
+                        continue;
+                    }
+                    let free = allowed & !mask;
+                    let Some(&add) = order.iter().find(|&&a| a & !free == 0 && ok[(mask | a) as usize]) else {
+                        // Filling every free voxel of the block makes its in-grid part one
+                        // slab or box, which is always a disk; not reachable.
+                        continue;
+                    };
+                    for bit in 0..8 {
+                        if add & (1 << bit) != 0 {
+                            let (x, y, z) = cell(bit);
+                            grid.set(x as usize, y as usize, z as usize, true);
+                        }
+                    }
+                    filled += add.count_ones() as usize;
+                    changed = true;
+                }
+            }
+        }
+        if !changed {
+            return filled;
+        }
+    }
+}
+
+/// For each occupancy of a 2×2×2 block (bit `x + 2y + 4z`): whether the surface around its
+/// centre corner is one disk (or absent): occupied and empty voxels each face-connected.
+fn manifold_blocks() -> [bool; 256] {
+    let connected = |set: u8| {
+        if set == 0 {
+            return true;
+        }
+        let start = set.trailing_zeros() as u8;
+        let (mut seen, mut stack) = (1u8 << start, vec![start]);
+        while let Some(b) = stack.pop() {
+            for flip in [1u8, 2, 4] {
+                let c = b ^ flip;
+                if set & (1 << c) != 0 && seen & (1 << c) == 0 {
+                    seen |= 1 << c;
+                    stack.push(c);
+                }
+            }
+        }
+        seen == set
+    };
+    let mut ok = [false; 256];
+    for (m, entry) in ok.iter_mut().enumerate() {
+        *entry = connected(m as u8) && connected(!(m as u8));
+    }
+    ok
 }
 
 #[cfg(test)]
@@ -217,5 +307,80 @@ mod tests {
         let uses = edge_uses(&mesh);
         assert_eq!(uses.values().filter(|&&u| u == (2, 2)).count(), 1);
         assert_eq!(voxelize(&mesh, VoxelGrid::unit_cube(4).unwrap()).unwrap(), g);
+    }
+
+    #[test]
+    fn closing_makes_edge_and_corner_contacts_manifold() {
+        // An edge contact, a corner contact, and a staircase (edge contacts inside one
+        // face-connected component).
+        let mut g = VoxelGrid::unit_cube(6).unwrap();
+        g.set(1, 1, 1, true);
+        g.set(2, 2, 1, true);
+        g.set(4, 4, 4, true);
+        g.set(3, 3, 3, true);
+        let before = g.count();
+        let filled = close_non_manifold(&mut g);
+        assert!(filled >= 2 && g.count() == before + filled, "{filled}");
+        let mesh = cubify(&g).unwrap();
+        assert!(edge_uses(&mesh).values().all(|&u| u == (1, 1)), "an edge is not in exactly two opposite triangles");
+        assert_eq!(close_non_manifold(&mut g), 0, "a closed grid stays as it is");
+        // A grid without contacts is left alone.
+        let mut single = VoxelGrid::unit_cube(3).unwrap();
+        single.set(1, 1, 1, true);
+        assert_eq!(close_non_manifold(&mut single), 0);
+    }
+
+    #[test]
+    fn closed_random_grids_are_two_manifolds_with_every_vertex_one_fan() {
+        for seed in 0..12 {
+            let mut rng = ChaCha8Rng::seed_from_u64(100 + seed);
+            let n = [8, 12, 16, 32][seed as usize % 4];
+            // Random blobs, and noisy grids (what a network's thresholded logits look like).
+            let mut g = if seed % 2 == 0 {
+                random_blob(n, 40 * n, &mut rng)
+            } else {
+                let mut g = VoxelGrid::unit_cube(n).unwrap();
+                for z in 0..n {
+                    for y in 0..n {
+                        for x in 0..n {
+                            g.set(x, y, z, rng.random_bool(0.3));
+                        }
+                    }
+                }
+                g
+            };
+            let original = g.clone();
+            close_non_manifold(&mut g);
+            // Only ever adds voxels.
+            assert!(original.occupancy().iter().zip(g.occupancy()).all(|(a, b)| !a || *b), "seed {seed}");
+            let mesh = cubify(&g).unwrap();
+            let uses = edge_uses(&mesh);
+            assert!(uses.values().all(|&u| u == (1, 1)), "seed {seed}: an edge is not in exactly two opposite triangles");
+            // Each vertex's triangles form one fan: walking around the vertex through shared
+            // edges reaches all of them.
+            let mut around: HashMap<u32, Vec<[u32; 3]>> = HashMap::new();
+            for t in mesh.triangles() {
+                for &v in t {
+                    around.entry(v).or_default().push(*t);
+                }
+            }
+            for (v, tris) in &around {
+                let others = |t: &[u32; 3]| -> Vec<u32> { t.iter().copied().filter(|u| u != v).collect() };
+                let mut seen = vec![false; tris.len()];
+                let mut stack = vec![0usize];
+                seen[0] = true;
+                while let Some(i) = stack.pop() {
+                    for (j, t) in tris.iter().enumerate() {
+                        if !seen[j] && others(t).iter().any(|u| others(&tris[i]).contains(u)) {
+                            seen[j] = true;
+                            stack.push(j);
+                        }
+                    }
+                }
+                assert!(seen.iter().all(|s| *s), "seed {seed}: vertex {v} is a pinch point");
+            }
+            let expected = g.count() as f64 * g.voxel_size().powi(3);
+            assert!((signed_volume(&mesh) - expected).abs() < 1e-9, "seed {seed}");
+        }
     }
 }

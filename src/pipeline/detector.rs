@@ -16,6 +16,9 @@
 //! detector's working size and normalised like the crops ([`super::crop::RGB_MEAN`] /
 //! [`super::crop::RGB_STD`]).
 
+pub mod centers;
+pub mod letterbox;
+
 use std::collections::VecDeque;
 
 use rayon::prelude::*;
@@ -28,18 +31,21 @@ use crate::dataset::Category;
 pub const OUTPUT_CHANNELS: usize = 8;
 const BOUNDARY_CHANNEL: usize = 7;
 
-/// Post-processing settings.
+/// Post-processing settings (both detector contracts).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DetectorConfig {
-    /// Components smaller than this many image pixels are dropped as noise.
+    /// Instances smaller than this many image pixels are dropped as noise.
     pub min_area_px: usize,
-    /// A pixel is a boundary pixel when its boundary probability exceeds this.
+    /// detector/1: a pixel is a boundary pixel when its boundary probability exceeds this.
     pub boundary_threshold: f32,
+    /// Detections scoring below this are dropped; `None` = the model's default
+    /// (detector/2's `msos.score_threshold`; detector/1 keeps all).
+    pub score_threshold: Option<f32>,
 }
 
 impl Default for DetectorConfig {
     fn default() -> Self {
-        Self { min_area_px: 64, boundary_threshold: 0.5 }
+        Self { min_area_px: 64, boundary_threshold: 0.5, score_threshold: None }
     }
 }
 
@@ -344,7 +350,7 @@ mod tests {
             }
         }
         let logits = logits_for(&classes, &edges, w, h);
-        let config = DetectorConfig { min_area_px: 1, boundary_threshold: 0.5 };
+        let config = DetectorConfig { min_area_px: 1, boundary_threshold: 0.5, score_threshold: None };
         let dets = detections_from_logits(&logits, w, h, w as u32, h as u32, &config).unwrap();
         assert_eq!(dets.len(), 2, "{dets:?}");
         let mut boxes: Vec<(f64, f64)> = dets.iter().map(|d| (d.bbox.x_min, d.bbox.x_max)).collect();
@@ -365,7 +371,7 @@ mod tests {
             }
         }
         let logits = logits_for(&classes, &vec![false; w * h], w, h);
-        let config = DetectorConfig { min_area_px: 1, boundary_threshold: 0.5 };
+        let config = DetectorConfig { min_area_px: 1, boundary_threshold: 0.5, score_threshold: None };
         let dets = detections_from_logits(&logits, w, h, w as u32, h as u32, &config).unwrap();
         assert_eq!(dets.len(), 1, "{dets:?}");
         assert_eq!(dets[0].category, Category::Bowl);
@@ -386,7 +392,7 @@ mod tests {
         }
         classes[7 * w] = Category::Can.class_id(); // one stray pixel
         let logits = logits_for(&classes, &vec![false; w * h], w, h);
-        let dets = detections_from_logits(&logits, w, h, 16, 16, &DetectorConfig { min_area_px: 8, boundary_threshold: 0.5 }).unwrap();
+        let dets = detections_from_logits(&logits, w, h, 16, 16, &DetectorConfig { min_area_px: 8, boundary_threshold: 0.5, score_threshold: None }).unwrap();
         assert_eq!(dets.len(), 1);
         assert_eq!(dets[0].category, Category::Laptop);
         let b = dets[0].bbox;

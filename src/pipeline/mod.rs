@@ -8,6 +8,7 @@
 
 pub mod batch;
 pub mod crop;
+pub mod detect;
 pub mod detector;
 pub mod error;
 pub mod models;

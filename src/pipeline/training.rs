@@ -27,6 +27,7 @@ use rand::SeedableRng;
 
 use super::PipelineError;
 use super::crop::{crop_detection, CropConfig, PixelBox};
+use super::detector::letterbox::Letterbox;
 use super::detector::{detector_input, detector_labels};
 use super::predict::shape::mesh_from_occupancy;
 use super::refine::{mesh_edges, CropProjection};
@@ -220,4 +221,44 @@ pub fn detector_sample(frame: &Frame, width: usize, height: usize) -> DetectorSa
     let class_of = |id: u8| frame.instances.iter().find(|i| i.instance_id == id).map_or(0, |i| i.category.class_id());
     let (labels, boundary) = detector_labels(frame.mask.as_raw(), w, h, width, height, class_of);
     DetectorSample { image: detector_input(frame.color.as_raw(), w, h, width, height), labels, boundary }
+}
+
+/// Object instances a detector/2 sample can number (ids `1..=MAX_DETECTOR_INSTANCES`).
+pub const MAX_DETECTOR_INSTANCES: usize = 64;
+
+/// One training sample of the detector/2 (centre-and-offset instance segmenter): the frame
+/// letterboxed into a fixed canvas ([`Letterbox::fit_canvas`]), exactly as inference would
+/// scale it. Targets (centre heat map, offsets, classes) are made from `instances` after
+/// augmentation, in `scripts/train.py`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DetectorSampleV2 {
+    /// `[H, W, 3]` canvas RGB (the padding is [`super::detector::letterbox::PAD_RGB`]).
+    pub image: Vec<u8>,
+    /// `[H, W]`: 0 = background, distractor or padding; `k` = the frame's `k`-th object instance.
+    pub instances: Vec<u8>,
+    /// `[MAX_DETECTOR_INSTANCES + 1]`: the class id of instance `k` at index `k` (0 unused).
+    pub classes: Vec<u8>,
+    /// `[content_h, content_w]`, the canvas part that is image.
+    pub content: [u16; 2],
+}
+
+/// The detector/2 sample of a frame in a `width × height` canvas. Instances past
+/// [`MAX_DETECTOR_INSTANCES`] count as background.
+pub fn detector_sample_v2(frame: &Frame, width: usize, height: usize) -> DetectorSampleV2 {
+    let (w, h) = (frame.color.width(), frame.color.height());
+    let lb = Letterbox::fit_canvas(w, h, width, height);
+    let mut number = [0u8; 256];
+    let mut classes = vec![0u8; MAX_DETECTOR_INSTANCES + 1];
+    for (k, instance) in frame.instances.iter().take(MAX_DETECTOR_INSTANCES).enumerate() {
+        number[instance.instance_id as usize] = (k + 1) as u8;
+        classes[k + 1] = instance.category.class_id();
+    }
+    number[MASK_BACKGROUND as usize] = 0;
+    let numbered: Vec<u8> = frame.mask.as_raw().iter().map(|&id| number[id as usize]).collect();
+    DetectorSampleV2 {
+        image: lb.canvas_rgb(frame.color.as_raw()),
+        instances: lb.canvas_map(&numbered, 0),
+        classes,
+        content: [lb.content_h as u16, lb.content_w as u16],
+    }
 }

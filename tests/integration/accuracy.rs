@@ -143,30 +143,13 @@ fn accuracy_rgb_with_the_shipped_detector_stays_above_its_floors() {
     check_run("rgb_detector");
 }
 
-fn example(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("examples").join("scene").join(name)
-}
-
 /// Per example object (matched to `gt.json` by category: one of each), `(category, degrees, cm)`.
 fn example_pose_errors(extra: &[&str]) -> Vec<(Category, f64, f64)> {
     let out = tempfile::tempdir().unwrap();
-    let run = msos_bin()
-        .arg("predict")
-        .arg(example("color.png"))
-        .arg("--intrinsics")
-        .arg(example("K.json"))
-        .arg("--detections")
-        .arg(example("detections.json"))
-        .args(extra)
-        .arg("--models")
-        .arg(shipped_models_dir())
-        .arg("--out")
-        .arg(out.path())
-        .output()
-        .unwrap();
+    let run = crate::common::predict_example(out.path(), extra);
     assert_eq!(run.status.code(), Some(0), "every example object gets a pose: {}", text(&run));
     let record: PredictionFile = serde_json::from_slice(&std::fs::read(out.path().join("color.json")).unwrap()).unwrap();
-    let AnyGtFile::Ours(gt) = read_gt_file(&example("gt.json")).unwrap() else { panic!("examples/scene/gt.json: not msos's GT format") };
+    let AnyGtFile::Ours(gt) = read_gt_file(&crate::common::example_path("gt.json")).unwrap() else { panic!("examples/scene/gt.json: not msos's GT format") };
     assert_eq!(record.objects.len(), gt.instances.len());
     record
         .objects
@@ -189,7 +172,7 @@ const EXAMPLE_BOUNDS: [(&str, f64, f64, f64, f64); 2] = [("RGB-OD", 30.0, 15.0, 
 
 #[test]
 fn example_scene_poses_are_close_to_its_ground_truth() {
-    let sparse = example("sparse_depth.json");
+    let sparse = crate::common::example_path("sparse_depth.json");
     for (mode, max_deg, max_cm, mean_deg, mean_cm) in EXAMPLE_BOUNDS {
         let extra: Vec<&str> = if mode == "RGB-OD" { vec!["--sparse-depth", sparse.to_str().unwrap()] } else { Vec::new() };
         let errors = example_pose_errors(&extra);

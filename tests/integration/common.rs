@@ -35,3 +35,27 @@ pub fn runtime() -> &'static msos::pipeline::runtime::Runtime {
         Err(err) => panic!("ONNX Runtime is needed by this test: {err}"),
     }
 }
+
+/// A file of the shipped example scene (`examples/scene/<name>`).
+pub fn example_path(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("examples").join("scene").join(name)
+}
+
+/// `msos predict` on the example scene with its detections file, the shipped models and
+/// `extra` flags, writing into `out`.
+pub fn predict_example(out: &std::path::Path, extra: &[&str]) -> std::process::Output {
+    msos_bin()
+        .arg("predict")
+        .arg(example_path("color.png"))
+        .arg("--intrinsics")
+        .arg(example_path("K.json"))
+        .arg("--detections")
+        .arg(example_path("detections.json"))
+        .args(extra)
+        .arg("--models")
+        .arg(shipped_models_dir())
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap()
+}

@@ -7,7 +7,6 @@ use msos::geometry::mesh::uv_sphere;
 use msos::io::glb::{GlbMesh, write_glb};
 use nalgebra::Point3;
 
-use crate::common::msos_bin;
 
 fn validator_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts").join("gltf-validator")
@@ -48,18 +47,7 @@ fn library_glb_passes_the_khronos_validator() {
 #[test]
 fn predicted_meshes_pass_the_khronos_validator() {
     let out = tempfile::tempdir().unwrap();
-    let example = |name: &str| Path::new(env!("CARGO_MANIFEST_DIR")).join("examples").join("scene").join(name);
-    let result = msos_bin()
-        .arg("predict")
-        .arg(example("color.png"))
-        .arg("--intrinsics")
-        .arg(example("K.json"))
-        .arg("--detections")
-        .arg(example("detections.json"))
-        .arg("--out")
-        .arg(out.path())
-        .output()
-        .unwrap();
+    let result = crate::common::predict_example(out.path(), &[]);
     assert!(result.status.code().is_some_and(|c| c == 0 || c == 3), "{}", String::from_utf8_lossy(&result.stderr));
     let mut files: Vec<PathBuf> = std::fs::read_dir(out.path())
         .unwrap()

@@ -5,9 +5,11 @@
 mod accuracy;
 mod batch;
 mod coco;
+mod detect;
 mod common;
 mod convert_nocs;
 mod gltf_validator;
+mod meshes;
 mod models;
 mod modes;
 mod eval;

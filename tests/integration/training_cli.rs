@@ -111,9 +111,35 @@ fn check_models_json_is_complete_and_finite() {
     let dir = tempfile::tempdir().unwrap();
     let root = synth_set(dir.path(), 6);
     let json = dir.path().join("figures.json");
-    let run = msos_bin().arg("check-models").arg(&root).args(["--split", "val", "--models"]).arg(shipped_models_dir()).arg("--json").arg(&json).output().unwrap();
+    let run = msos_bin()
+        .arg("check-models")
+        .arg(&root)
+        .args(["--split", "val", "--models"])
+        .arg(shipped_models_dir())
+        .arg("--json")
+        .arg(&json)
+        .arg("--negatives")
+        .arg(crate::common::data_path(&["photos", "negatives"]))
+        .arg("--positives")
+        .arg(crate::common::data_path(&["photos", "positives", "annotations.json"]))
+        .output()
+        .unwrap();
     assert_eq!(run.status.code(), Some(0), "{}", text(&run));
-    let figures: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    let mut figures: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    // The real photographs' block: every photo and hand-drawn object counted.
+    let real = figures.as_object_mut().unwrap().remove("real_photos").expect("real_photos with --negatives and --positives");
+    assert_eq!(real["negative_photos"].as_u64(), Some(40), "{real}");
+    assert_eq!((real["positive_photos"].as_u64(), real["positive_objects"].as_u64()), (Some(4), Some(4)), "{real}");
+    assert_eq!(real["positive_objects_best_iou"].as_array().map(Vec::len), Some(4), "{real}");
+    for key in ["positive_recall_at_iou50", "positive_mean_best_mask_iou"] {
+        assert!(real[key].as_f64().is_some_and(|v| (0.0..=1.0).contains(&v)), "{key}: {real}");
+    }
+    let per_photo = real["negative_detections_per_photo"].as_f64().unwrap();
+    assert!((per_photo - real["negative_detections"].as_f64().unwrap() / 40.0).abs() < 1e-12, "{real}");
+    let calibration = figures.as_object_mut().unwrap().remove("detector_calibration").expect("detector_calibration");
+    let bins = calibration.as_array().unwrap();
+    assert_eq!(bins.len(), 10, "{calibration}");
+    assert!(bins.iter().all(|b| b["precision_at_iou50"].as_f64().is_some_and(|p| (0.0..=1.0).contains(&p))), "{calibration}");
     let figures = figures.as_object().unwrap();
     let counts = ["frames", "gt_instances", "detections", "large_gt_instances", "evaluated_instances", "empty_shapes"];
     let fractions = [
@@ -121,6 +147,7 @@ fn check_models_json_is_complete_and_finite() {
         "detector_recall_at_iou50_large",
         "detector_precision_at_iou50",
         "detector_mean_best_mask_iou",
+        "detector_score_threshold",
         "voxel_iou_mean",
         "normal_consistency_cubified_mean",
         "normal_consistency_refined_mean",

@@ -329,6 +329,7 @@ fn read_own(text: &str, path: &Path, image: ImageSpec) -> Result<Vec<DetectionIn
 }
 
 mod coco_files;
+pub mod coco_writer;
 use coco_files::{read_coco_annotations, read_coco_results};
 
 #[cfg(test)]

@@ -90,6 +90,29 @@ impl OnnxModel {
         Ok(Self { sessions: vec![Mutex::new(session)], path: path.to_path_buf(), metadata, contract: *contract })
     }
 
+    /// Loads `path` against whichever of `contracts` its `msos.contract` names (a model kind
+    /// with several versions msos can read); a model naming none of them is an error that lists
+    /// the versions this msos reads.
+    pub fn load_one_of(runtime: &Runtime, path: &Path, contracts: &[&ModelContract]) -> Result<Self, PipelineError> {
+        let session = open_session(runtime, path)?;
+        let metadata = read_metadata(&session, path)?;
+        let ids: Vec<&str> = contracts.iter().map(|c| c.id).collect();
+        let broken = |problem: String| PipelineError::Contract { path: path.to_path_buf(), problem };
+        let claimed = metadata
+            .get(CONTRACT_KEY)
+            .ok_or_else(|| broken(format!("metadata key `{CONTRACT_KEY}` is missing (this msos reads {})", ids.join(" or "))))?;
+        let contract = contracts.iter().find(|c| c.id == claimed).ok_or_else(|| {
+            broken(format!("`{CONTRACT_KEY}` is `{claimed}`, but this msos reads {} (re-export the model, or use the msos version it was made for)", ids.join(" or ")))
+        })?;
+        check_contract(&session, &metadata, contract).map_err(broken)?;
+        Ok(Self { sessions: vec![Mutex::new(session)], path: path.to_path_buf(), metadata, contract: **contract })
+    }
+
+    /// The id of the contract the model was checked against (e.g. `detector/2`).
+    pub fn contract_id(&self) -> &'static str {
+        self.contract.id
+    }
+
     /// [`OnnxModel::load`] with `count` sessions of the model, for a model that is run once per
     /// object from several threads: one session serialises the runs behind its lock, and a run
     /// of a small graph does not keep two cores busy on its own.
@@ -351,7 +374,7 @@ pub mod refine;
 /// Contracts of the models this version of msos can use, by [`ModelContract::id`], so
 /// `msos doctor` can check any file against the contract it claims.
 pub fn known_contracts() -> &'static [&'static ModelContract] {
-    &[&msos::CONTRACT, &nocs::CONTRACT, &refine::CONTRACT, &detector::CONTRACT]
+    &[&msos::CONTRACT, &nocs::CONTRACT, &refine::CONTRACT, &detector::CONTRACT, &detector::CONTRACT_V1]
 }
 
 /// The integer value of a metadata key of a loaded model.

@@ -553,7 +553,6 @@ pub fn predict_object(inputs: &ObjectInputs<'_>, intrinsics: &Intrinsics, config
     let detection = inputs.detection;
     let mut object = ObjectPrediction::new(inputs.index, detection);
     object.window = Some(inputs.window);
-    let size = buffer.size();
 
     let tau = inputs.window.tau();
     let depth_m = depth_from_z_noce(inputs.msos.z_noce, tau, focal_px(intrinsics));
@@ -575,57 +574,23 @@ pub fn predict_object(inputs: &ObjectInputs<'_>, intrinsics: &Intrinsics, config
     };
     if let Some(refine) = inputs.refine {
         let start = Instant::now();
-        let refined = CropProjection::new(&inputs.window, intrinsics, network.r_norm)
-            .ok_or_else(|| format!("no crop projection for r_norm = {}", network.r_norm))
-            .and_then(|projection| refine(&shape.mesh_in_view, &projection).map_err(|err| err.to_string()));
+        let refined = refine_shape(refine, &inputs.window, intrinsics, network.r_norm, &mut shape);
         object.timings.refine_ms = ms_since(start);
-        match refined {
-            Ok(mesh) => {
-                shape.mesh_in_view = mesh;
-                shape.refined = true;
-            }
-            Err(reason) => {
-                object.shape = Some(shape);
-                return object.failed(Stage::Refine, reason);
-            }
+        if let Err(err) = refined {
+            object.shape = Some(shape);
+            return object.failed(err.stage, err.reason);
         }
     }
 
-    let solve = |depth_m: f64, radius_m: f64, buffer: &mut RasterBuffer, timings: &mut ObjectTimings| -> Result<(LiftResult, Result<PoseResult, String>), (Stage, String)> {
-        let start = Instant::now();
-        let lifted = lift_mesh(&shape.mesh_in_view, &detection.bbox, intrinsics, size, depth_m, radius_m, &config.lift);
-        timings.lift_ms += ms_since(start);
-        let lifted = lifted.map_err(|reason| (Stage::Lift, reason))?;
-        let start = Instant::now();
-        buffer.clear();
-        let drawn = buffer.draw(&lifted.mesh_in_camera, &Similarity3::identity(), intrinsics, 0, &config.raster);
-        timings.render_ms += ms_since(start);
-        drawn.map_err(|err| (Stage::Render, err.to_string()))?;
-        let start = Instant::now();
-        let depth_m = match inputs.modes.depth {
-            DepthSource::Rendered => buffer.depth_m(),
-            DepthSource::Observed(map) => map.depth_m(),
-        };
-        let nocs = match inputs.modes.nocs {
-            NocsSource::Model => NocsSamples::Crop { window: &inputs.window, map: inputs.nocs_map },
-            NocsSource::Gt(map) => NocsSamples::Image(map),
-        };
-        let pairs = correspondences_from(&detection.mask, depth_m, size, intrinsics, nocs);
-        let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
-        rng.set_stream(inputs.index as u64);
-        let pose = solve_pose(&pairs, &config.pose, &mut rng);
-        timings.pose_ms += ms_since(start);
-        Ok((lifted, pose))
-    };
-
+    let solver = Solver { inputs, intrinsics, config, mesh_in_view: &shape.mesh_in_view };
     let mut timings = object.timings;
-    let rgb = solve(network.depth_m, network.radius_m, buffer, &mut timings);
+    let rgb = solver.solve(network.depth_m, network.radius_m, buffer, &mut timings);
     object.timings = timings;
-    let (lifted, pose) = match rgb {
-        Ok(result) => result,
-        Err((stage, reason)) => {
+    let Solved { lifted, pose } = match rgb {
+        Ok(solved) => solved,
+        Err(err) => {
             object.shape = Some(shape);
-            return object.failed(stage, reason);
+            return object.failed(err.stage, err.reason);
         }
     };
 
@@ -634,19 +599,9 @@ pub fn predict_object(inputs: &ObjectInputs<'_>, intrinsics: &Intrinsics, config
     let mut corrected = None;
     if let Some(point) = inputs.depth_point {
         let start = Instant::now();
-        let rendered = buffer.hit(point.pixel.0, point.pixel.1).map(|hit| f64::from(hit.depth_m));
-        let mut od_timings = ObjectTimings::default();
-        outcome = match correct_depth(lifted.depth_m(), lifted.radius_m(), point.depth_m, rendered) {
-            Err(reason) => RgbOdOutcome::NotApplied { point, rendered_depth_m: rendered, reason },
-            Ok(correction) => match solve(correction.depth_after_m, correction.radius_after_m, buffer, &mut od_timings) {
-                Ok((od_lift, Ok(od_pose))) => {
-                    corrected = Some((od_lift, od_pose));
-                    RgbOdOutcome::Applied { point, correction }
-                }
-                Ok((_, Err(reason))) => RgbOdOutcome::NotApplied { point, rendered_depth_m: rendered, reason: format!("after the depth correction, pose: {reason}") },
-                Err((stage, reason)) => RgbOdOutcome::NotApplied { point, rendered_depth_m: rendered, reason: format!("after the depth correction, {}: {reason}", stage.name()) },
-            },
-        };
+        let (od_outcome, od_solved) = solver.rgb_od(point, &lifted, buffer);
+        outcome = od_outcome;
+        corrected = od_solved;
         object.timings.rgb_od_ms = ms_since(start);
     }
     object.rgb_od = outcome;
@@ -666,6 +621,93 @@ pub fn predict_object(inputs: &ObjectInputs<'_>, intrinsics: &Intrinsics, config
                 }
                 Err(reason) => object.failed(Stage::Pose, reason),
             }
+        }
+    }
+}
+
+/// Why a stage of one object failed (the object is then reported failed with these).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct StageError {
+    pub stage: Stage,
+    pub reason: String,
+}
+
+impl StageError {
+    fn new(stage: Stage, reason: impl Into<String>) -> Self {
+        Self { stage, reason: reason.into() }
+    }
+}
+
+/// The refinement stage: replaces the cubified mesh by the refined one.
+fn refine_shape(refine: &RefineFn<'_>, window: &CropWindow, intrinsics: &Intrinsics, r_norm: f64, shape: &mut ShapeResult) -> Result<(), StageError> {
+    let projection =
+        CropProjection::new(window, intrinsics, r_norm).ok_or_else(|| StageError::new(Stage::Refine, format!("no crop projection for r_norm = {r_norm}")))?;
+    shape.mesh_in_view = refine(&shape.mesh_in_view, &projection).map_err(|err| StageError::new(Stage::Refine, err.to_string()))?;
+    shape.refined = true;
+    Ok(())
+}
+
+/// One lift, render and pose solve. The pose's own failure is kept apart from the stages
+/// before it: the lift and its rendered depth are still what RGB-OD corrects.
+struct Solved {
+    lifted: LiftResult,
+    pose: Result<PoseResult, String>,
+}
+
+/// Stages 5–7 (lift, render, pose) for one object's mesh, at any depth and radius: run once
+/// with the network's, and again with RGB-OD's corrected ones.
+struct Solver<'a> {
+    inputs: &'a ObjectInputs<'a>,
+    intrinsics: &'a Intrinsics,
+    config: &'a PredictConfig,
+    mesh_in_view: &'a TriMesh,
+}
+
+impl Solver<'_> {
+    fn solve(&self, depth_m: f64, radius_m: f64, buffer: &mut RasterBuffer, timings: &mut ObjectTimings) -> Result<Solved, StageError> {
+        let (inputs, intrinsics, config) = (self.inputs, self.intrinsics, self.config);
+        let detection = inputs.detection;
+        let size = buffer.size();
+        let start = Instant::now();
+        let lifted = lift_mesh(self.mesh_in_view, &detection.bbox, intrinsics, size, depth_m, radius_m, &config.lift);
+        timings.lift_ms += ms_since(start);
+        let lifted = lifted.map_err(|reason| StageError::new(Stage::Lift, reason))?;
+        let start = Instant::now();
+        buffer.clear();
+        let drawn = buffer.draw(&lifted.mesh_in_camera, &Similarity3::identity(), intrinsics, 0, &config.raster);
+        timings.render_ms += ms_since(start);
+        drawn.map_err(|err| StageError::new(Stage::Render, err.to_string()))?;
+        let start = Instant::now();
+        let depth_m = match inputs.modes.depth {
+            DepthSource::Rendered => buffer.depth_m(),
+            DepthSource::Observed(map) => map.depth_m(),
+        };
+        let nocs = match inputs.modes.nocs {
+            NocsSource::Model => NocsSamples::Crop { window: &inputs.window, map: inputs.nocs_map },
+            NocsSource::Gt(map) => NocsSamples::Image(map),
+        };
+        let pairs = correspondences_from(&detection.mask, depth_m, size, intrinsics, nocs);
+        let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+        rng.set_stream(inputs.index as u64);
+        let pose = solve_pose(&pairs, &config.pose, &mut rng);
+        timings.pose_ms += ms_since(start);
+        Ok(Solved { lifted, pose })
+    }
+
+    /// Stage 8: the depth correction at the object's point, then [`Solver::solve`] again. The
+    /// outcome says whether it was applied, and why not; applied, the corrected lift and pose.
+    fn rgb_od(&self, point: DepthPoint, lifted: &LiftResult, buffer: &mut RasterBuffer) -> (RgbOdOutcome, Option<(LiftResult, PoseResult)>) {
+        let rendered = buffer.hit(point.pixel.0, point.pixel.1).map(|hit| f64::from(hit.depth_m));
+        let not_applied = |reason: String| RgbOdOutcome::NotApplied { point, rendered_depth_m: rendered, reason };
+        let correction = match correct_depth(lifted.depth_m(), lifted.radius_m(), point.depth_m, rendered) {
+            Ok(correction) => correction,
+            Err(reason) => return (not_applied(reason), None),
+        };
+        let mut timings = ObjectTimings::default();
+        match self.solve(correction.depth_after_m, correction.radius_after_m, buffer, &mut timings) {
+            Ok(Solved { lifted, pose: Ok(pose) }) => (RgbOdOutcome::Applied { point, correction }, Some((lifted, pose))),
+            Ok(Solved { pose: Err(reason), .. }) => (not_applied(format!("after the depth correction, pose: {reason}")), None),
+            Err(err) => (not_applied(format!("after the depth correction, {}: {}", err.stage.name(), err.reason)), None),
         }
     }
 }

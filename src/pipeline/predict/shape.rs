@@ -11,7 +11,7 @@
 
 use std::collections::VecDeque;
 
-use crate::geometry::cubify::cubify;
+use crate::geometry::cubify::{close_non_manifold, cubify};
 use crate::geometry::voxel::VoxelGrid;
 use crate::geometry::TriMesh;
 
@@ -39,6 +39,9 @@ pub struct ShapeResult {
     pub occupied_voxels: usize,
     /// Voxels kept after the component filter (= `occupied_voxels` without it).
     pub kept_voxels: usize,
+    /// Voxels filled so the mesh is a 2-manifold ([`close_non_manifold`]: edge- and
+    /// corner-only contacts removed).
+    pub closed_voxels: usize,
     /// Whether `mesh_in_view` is the refinement stage's output (set by the pipeline) rather than
     /// the cubified voxels.
     pub refined: bool,
@@ -72,13 +75,15 @@ pub fn mesh_from_occupancy(mut occupancy: Vec<bool>, resolution: usize, keep_lar
         occupancy = largest_component(&occupancy, resolution);
     }
     let kept_voxels = occupancy.iter().filter(|&&o| o).count();
-    let grid = VoxelGrid::from_occupancy(resolution, nalgebra::Point3::new(-0.5, -0.5, -0.5), 1.0 / resolution as f64, occupancy)
+    let mut grid = VoxelGrid::from_occupancy(resolution, nalgebra::Point3::new(-0.5, -0.5, -0.5), 1.0 / resolution as f64, occupancy)
         .map_err(|err| format!("voxel grid: {err}"))?;
+    // Meshes robots can use: closed 2-manifolds (every edge in two triangles).
+    let closed_voxels = close_non_manifold(&mut grid);
     let mesh_in_view = cubify(&grid).map_err(|err| format!("cubify: {err}"))?;
     if mesh_in_view.triangles().is_empty() {
         return Err("cubify gave no faces".to_owned());
     }
-    Ok(ShapeResult { mesh_in_view, occupied_voxels, kept_voxels, refined: false })
+    Ok(ShapeResult { mesh_in_view, occupied_voxels, kept_voxels, closed_voxels, refined: false })
 }
 
 /// The largest 6-connected component of an `n³` occupancy (the first found on ties, in index

@@ -23,7 +23,7 @@ msos=target/release/msos
 
 $msos synth --out "$work/synth_train" --split train --scenes "$scenes" --frames-per-scene "$frames" --seed $train_seed --style v1
 $msos synth --out "$work/synth_val" --split val --scenes "$val_scenes" --frames-per-scene 4 --seed $val_seed --style v1
-$msos crops "$work/synth_train" --split train --out "$work/crops" --size 96
+$msos crops "$work/synth_train" --split train --out "$work/crops" --size 96 --detector v1
 # A second, more varied training set (4x the scenes) for the MSOS fine-tune.
 $msos synth --out "$work/synth_train2" --split train --scenes 960 --frames-per-scene 2 --seed 2 --style v1
 $msos crops "$work/synth_train2" --split train --out "$work/crops2" --size 96
@@ -33,7 +33,15 @@ $msos crops "$work/synth_train2" --split train --out "$work/crops2" --size 96
 $py scripts/train.py --model msos --data "$work/crops" --out "$work/runs/msos" --epochs 10 --threads 1 &
 $py scripts/train.py --model nocs --data "$work/crops" --out "$work/runs/nocs" --epochs 8 --threads 1 &
 wait
-# The detector (detector/2): synth v2 with real photographs as textures and per-frame focal
+# The detector: 10 epochs, then 8 more from those weights with a fresh schedule at lr 1e-3, then
+# 12 more at lr 5e-4 (each stage was run after looking at the previous one's validation figures).
+$py scripts/train.py --model detector --data "$work/crops" --out "$work/runs/detector" --epochs 10 --batch 8 --threads 2
+$py scripts/train.py --model detector --data "$work/crops" --out "$work/runs/detector_ft" --epochs 8 --batch 8 --threads 2 \
+  --lr 1e-3 --init "$work/runs/detector/last.pt"
+$py scripts/train.py --model detector --data "$work/crops" --out "$work/runs/detector_ft2" --epochs 12 --batch 8 --threads 2 \
+  --lr 5e-4 --init "$work/runs/detector_ft/last.pt"
+
+# The detector/2 model (models/detector2/): synth v2 with real photographs as textures and per-frame focal
 # lengths, plus the photo bank's photographs as pure negatives (none shows the six classes).
 # Three stages, each run after reading the previous one's figures (models/README.md says why):
 # 4 epochs of a 9-epoch schedule at lr 2e-3 with the cross-entropy over all cells only; then
@@ -60,6 +68,7 @@ $py scripts/train.py --model refine --data "$work/crops" --out "$work/runs/refin
 $py scripts/export_onnx.py --checkpoint "$work/runs/msos_div/last.pt" --out models/msos.onnx --data-seed "$train_seed,2"
 $py scripts/export_onnx.py --checkpoint "$work/runs/refine/last.pt" --out models/refine.onnx --data-seed $train_seed
 $py scripts/export_onnx.py --checkpoint "$work/runs/nocs/last.pt" --out models/nocs.onnx --data-seed $train_seed
-$py scripts/export_onnx.py --checkpoint "$work/runs/detector2_s3/last.pt" --out models/detector.onnx --data-seed 11
+$py scripts/export_onnx.py --checkpoint "$work/runs/detector_ft2/last.pt" --out models/detector.onnx --data-seed $train_seed
+$py scripts/export_onnx.py --checkpoint "$work/runs/detector2_s3/last.pt" --out models/detector2/detector.onnx --data-seed 11
 $msos check-models "$work/synth_val" --split val --models models --json "$work/val_metrics.json"
-sha256sum models/*.onnx
+sha256sum models/*.onnx models/detector2/detector.onnx

@@ -15,10 +15,13 @@ use msos::synth::generate::{generate, SynthConfig};
 
 use crate::common::{msos_bin, shipped_models_dir};
 
-/// Undirected edge → (uses a→b with a < b, uses b→a), over position-merged vertices.
-fn edge_uses(glb: &std::path::Path) -> (HashMap<(u32, u32), (usize, usize)>, usize) {
+/// Undirected edge (a < b) → (uses a→b, uses b→a).
+type EdgeUses = HashMap<(u32, u32), (usize, usize)>;
+
+/// The edge uses of a .glb's triangles over position-merged vertices, and the triangle count.
+fn edge_uses(glb: &std::path::Path) -> (EdgeUses, usize) {
     let (document, buffers, _) = gltf::import(glb).unwrap_or_else(|e| panic!("{}: {e}", glb.display()));
-    let mut uses: HashMap<(u32, u32), (usize, usize)> = HashMap::new();
+    let mut uses = EdgeUses::new();
     let mut ids: HashMap<[u32; 3], u32> = HashMap::new();
     let mut triangles = 0;
     for mesh in document.meshes() {

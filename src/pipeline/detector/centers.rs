@@ -98,9 +98,9 @@ pub fn detections_from_centers(out: &CenterOutputs, letterbox: &Letterbox, confi
         margin[k] = best - logit(0);
         let max = best.max(logit(0));
         let mut sum = 0.0;
-        for c in 0..CLASS_CHANNELS {
-            probs[k][c] = (logit(c) - max).exp();
-            sum += probs[k][c];
+        for (c, p) in probs[k].iter_mut().enumerate() {
+            *p = (logit(c) - max).exp();
+            sum += *p;
         }
         probs[k].iter_mut().for_each(|p| *p /= sum);
     }
@@ -182,7 +182,8 @@ fn find_peaks(center: &[f32], gw: usize, gh: usize, letterbox: &Letterbox, confi
     for j in 0..inside_h {
         for i in 0..inside_w {
             let v = center[j * gw + i];
-            if !(v >= threshold) {
+            // NaN scores are never centres.
+            if v.is_nan() || v < threshold {
                 continue;
             }
             let mut is_max = true;
@@ -232,7 +233,10 @@ mod tests {
 
     /// Outputs on a `gw × gh` grid: background everywhere but the given cells, which get the
     /// class and an offset pointing at the given centre (canvas pixels); heat 1 at each centre.
-    fn outputs(gw: usize, gh: usize, objects: &[(u8, [f32; 2], Vec<(usize, usize)>)]) -> (Vec<f32>, Vec<f32>, Vec<f32>) {
+    /// An object of the test outputs: class id, centre (canvas pixels), its cells.
+    type TestObject = (u8, [f32; 2], Vec<(usize, usize)>);
+
+    fn outputs(gw: usize, gh: usize, objects: &[TestObject]) -> (Vec<f32>, Vec<f32>, Vec<f32>) {
         let plane = gw * gh;
         let mut semantic = vec![-10.0f32; CLASS_CHANNELS * plane];
         semantic[..plane].iter_mut().for_each(|v| *v = 10.0);

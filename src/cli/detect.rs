@@ -15,9 +15,10 @@ use crate::pipeline::runtime::{Runtime, RuntimeConfig};
 
 /// Find the bottles, bowls, cameras, cans, laptops and mugs in images (COCO results)
 ///
-/// Runs the detector (detector.onnx of --models) on each IMAGE (PNG or JPEG, any size and
-/// aspect ratio: it is letterboxed, never stretched) and writes every detection to one COCO
-/// results file, the format Detectron2 writes:
+/// Runs the detector (detector.onnx of --models) on each IMAGE (PNG or JPEG, any size) and
+/// writes every detection to one COCO results file, the format Detectron2 writes. A detector/2
+/// model (models/detector2/) letterboxes the image (never stretched); the default detector/1
+/// model resizes it to its 320x240 working size.
 ///
 ///   [{"image_id": "photo.jpg", "category_id": 6, "bbox": [x, y, w, h], "score": 0.87,
 ///     "segmentation": {"size": [h, w], "counts": "<compressed RLE>"}, "area": 5210}]
@@ -32,15 +33,16 @@ use crate::pipeline::runtime::{Runtime, RuntimeConfig};
 ///                writes it
 ///
 /// `msos predict IMAGE --detections results.json` reads the file back (it picks IMAGE's
-/// entries by file name), as do pycocotools' `COCO.loadRes` and `COCOeval`.
+/// entries by file name), and pycocotools decodes the same masks (both tested).
 ///
-/// Scores are the detector's centre confidence; detections under --score-threshold are not
-/// written (default: the model's `msos.score_threshold`, see models/README.md for how it was
-/// chosen). An image that cannot be read or run is reported and left out; the others are
+/// Scores: detector/2's centre confidence, detector/1's mean class probability over the mask.
+/// Detections under --score-threshold are not written (default: detector/2's
+/// `msos.score_threshold`, 0.3, see models/README.md; detector/1 keeps all). An image that cannot be read or run is reported and left out; the others are
 /// still written, and the exit code is then 3.
 ///
 /// Examples:
 ///   msos detect photo.jpg --out detections.json
+///   msos detect photo.jpg --out detections.json --models models/detector2
 ///   msos detect shelf/*.jpg --out shelf.json --category-ids coco --score-threshold 0.5
 ///   msos predict photo.jpg --intrinsics K.json --detections detections.json
 #[derive(Debug, clap::Args)]

@@ -323,16 +323,7 @@ pub fn run(args: CheckModelsArgs) -> anyhow::Result<super::ExitCode> {
     figures.evaluated_instances = z_err.len();
 
     let show = |s: &Option<Spread>| s.map_or("n/a".to_owned(), |s| format!("median {:.3}, p90 {:.3}", s.median, s.p90));
-    println!("| metric | value |\n|---|---|");
-    println!("| frames / GT instances / detections | {} / {} / {} |", figures.frames, figures.gt_instances, figures.detections);
-    println!("| detector recall at mask IoU 0.5 | {:.3} |", figures.detector_recall_at_iou50);
-    println!(
-        "| detector recall at mask IoU 0.5, GT ≥ {LARGE_PX} px ({} instances) | {:.3} |",
-        figures.large_gt_instances, figures.detector_recall_at_iou50_large
-    );
-    println!("| detector precision at mask IoU 0.5 | {:.3} |", figures.detector_precision_at_iou50);
-    println!("| detector mean best mask IoU per GT | {:.3} |", figures.detector_mean_best_mask_iou);
-    print_calibration(&figures);
+    print_detector_figures(&figures);
     figures.real_photos = real_photo_figures(&args, detector)?;
     print_real_photos(figures.real_photos.as_ref());
     println!("| depth Z relative error ({} crops) | {} |", figures.evaluated_instances, show(&figures.depth_rel_error));
@@ -385,16 +376,7 @@ fn check_detector(args: &CheckModelsArgs, detector: &DetectorModel) -> anyhow::R
     }
     progress.finish_and_clear();
     tally.finish(&mut figures);
-    println!("| metric | value |\n|---|---|");
-    println!("| frames / GT instances / detections | {} / {} / {} |", figures.frames, figures.gt_instances, figures.detections);
-    println!("| detector recall at mask IoU 0.5 | {:.3} |", figures.detector_recall_at_iou50);
-    println!(
-        "| detector recall at mask IoU 0.5, GT ≥ {LARGE_PX} px ({} instances) | {:.3} |",
-        figures.large_gt_instances, figures.detector_recall_at_iou50_large
-    );
-    println!("| detector precision at mask IoU 0.5 | {:.3} |", figures.detector_precision_at_iou50);
-    println!("| detector mean best mask IoU per GT | {:.3} |", figures.detector_mean_best_mask_iou);
-    print_calibration(&figures);
+    print_detector_figures(&figures);
     figures.real_photos = real_photo_figures(args, detector)?;
     print_real_photos(figures.real_photos.as_ref());
     if let Some(path) = &args.json {
@@ -479,6 +461,20 @@ fn print_real_photos(fig: Option<&RealPhotoFigures>) {
         );
         println!("| real positives: mean best mask IoU | {:.3} |", fig.positive_mean_best_mask_iou);
     }
+}
+
+/// The table's head and the detector's rows (both check-models paths print them).
+fn print_detector_figures(figures: &Figures) {
+    println!("| metric | value |\n|---|---|");
+    println!("| frames / GT instances / detections | {} / {} / {} |", figures.frames, figures.gt_instances, figures.detections);
+    println!("| detector recall at mask IoU 0.5 | {:.3} |", figures.detector_recall_at_iou50);
+    println!(
+        "| detector recall at mask IoU 0.5, GT ≥ {LARGE_PX} px ({} instances) | {:.3} |",
+        figures.large_gt_instances, figures.detector_recall_at_iou50_large
+    );
+    println!("| detector precision at mask IoU 0.5 | {:.3} |", figures.detector_precision_at_iou50);
+    println!("| detector mean best mask IoU per GT | {:.3} |", figures.detector_mean_best_mask_iou);
+    print_calibration(figures);
 }
 
 fn print_calibration(figures: &Figures) {

@@ -66,25 +66,13 @@ pub fn detect_images(
                 let size = photo.dimensions();
                 (size, detector.detect(photo.as_raw(), size.0, size.1, config).map_err(|err| format!("{}: {err}", path.display())))
             }
-            Err(err) => ((0, 0), Err(with_causes(&err))),
+            Err(err) => ((0, 0), Err(super::runtime::error_chain(&err))),
         };
         let result = ImageDetections { path: path.clone(), image_id, size, detections };
         on_image(&result);
         out.push(result);
     }
     Ok(out)
-}
-
-/// An error and its sources on one line (`cannot read x.png: No such file or directory`).
-fn with_causes(err: &dyn std::error::Error) -> String {
-    let mut text = err.to_string();
-    let mut source = err.source();
-    while let Some(cause) = source {
-        text.push_str(": ");
-        text.push_str(&cause.to_string());
-        source = cause.source();
-    }
-    text
 }
 
 /// The COCO results file of the images that succeeded, and how many detections had no COCO

@@ -304,20 +304,20 @@ fn bilinear_clamped(w: usize, h: usize, x: f64, y: f64, at: impl Fn(usize, usize
 
 /// The two grid lines around an in-range coordinate along one axis (the far one clamped to the
 /// last line), and the weight of the far one.
-struct Taps {
+pub(super) struct Taps {
     near: usize,
     far: usize,
     weight: f32,
 }
 
 impl Taps {
-    fn new(x: f64, n: usize) -> Self {
+    pub(super) fn new(x: f64, n: usize) -> Self {
         let near = x.floor() as usize;
         Self { near, far: (near + 1).min(n - 1), weight: (x - near as f64) as f32 }
     }
 }
 
-fn bilinear_taps(x: &Taps, y: &Taps, at: impl Fn(usize, usize) -> f32) -> f32 {
+pub(super) fn bilinear_taps(x: &Taps, y: &Taps, at: impl Fn(usize, usize) -> f32) -> f32 {
     let (fx, fy) = (x.weight, y.weight);
     (1.0 - fy) * ((1.0 - fx) * at(x.near, y.near) + fx * at(x.far, y.near)) + fy * ((1.0 - fx) * at(x.near, y.far) + fx * at(x.far, y.far))
 }

@@ -270,7 +270,7 @@ fn library_version(path: &Path) -> Result<String, PipelineError> {
 }
 
 /// An error and all its sources on one line: `ort`'s dlopen failures keep the reason in `source()`.
-fn error_chain(err: &dyn std::error::Error) -> String {
+pub(crate) fn error_chain(err: &dyn std::error::Error) -> String {
     let mut text = err.to_string();
     let mut source = err.source();
     while let Some(cause) = source {

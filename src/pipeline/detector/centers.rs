@@ -17,7 +17,7 @@
 use rayon::prelude::*;
 
 use super::letterbox::Letterbox;
-use super::{Detection, PixelBox};
+use super::{bilinear_taps, Detection, PixelBox, Taps};
 use crate::dataset::Category;
 use crate::pipeline::PipelineError;
 
@@ -206,25 +206,9 @@ fn find_peaks(center: &[f32], gw: usize, gh: usize, letterbox: &Letterbox, confi
     peaks
 }
 
-/// The two grid lines around a coordinate along one axis and the far one's weight.
-#[derive(Debug, Clone, Copy)]
-struct Taps {
-    near: usize,
-    far: usize,
-    weight: f32,
-}
-
-impl Taps {
-    fn new(x: f64, n: usize) -> Self {
-        let near = x.floor() as usize;
-        Self { near, far: (near + 1).min(n - 1), weight: (x - near as f64) as f32 }
-    }
-}
-
+/// Bilinear interpolation of a row-major grid of width `gw`.
 fn bilinear(plane: &[f32], gw: usize, x: &Taps, y: &Taps) -> f32 {
-    let at = |a: usize, b: usize| plane[b * gw + a];
-    let (fx, fy) = (x.weight, y.weight);
-    (1.0 - fy) * ((1.0 - fx) * at(x.near, y.near) + fx * at(x.far, y.near)) + fy * ((1.0 - fx) * at(x.near, y.far) + fx * at(x.far, y.far))
+    bilinear_taps(x, y, |a, b| plane[b * gw + a])
 }
 
 #[cfg(test)]

@@ -22,6 +22,12 @@ mkdir -p "$work" "$out"
 # training seed (training used 1, 2 and 11).
 [[ -f $work/v1/synth.json ]] || $msos synth --out "$work/v1" --split val --scenes 30 --frames-per-scene 4 --seed 1001 --intrinsics real --style v1
 [[ -f $work/v2/synth.json ]] || $msos synth --out "$work/v2" --split val --scenes 60 --frames-per-scene 2 --seed 1001 --intrinsics real --photos work/photos
+# The networks' own validation set (models/README.md, "Accuracy on the validation set"): v1 with the
+# CAMERA25 intrinsics the models were trained with, the set `scripts/train_all.sh` validates on.
+[[ -f $work/v1_camera/synth.json ]] || $msos synth --out "$work/v1_camera" --split val --scenes 30 --frames-per-scene 4 --seed 1001 --style v1
+# The accuracy regression test's set (tests/integration/accuracy.rs makes the same one in the test
+# and reads its floors from the regression_*.json written below).
+[[ -f $work/regression/synth.json ]] || $msos synth --out "$work/regression" --split val --scenes 5 --frames-per-scene 4 --seed 7003 --intrinsics real --style v1
 
 # The detector/2 model (models/detector2/) with the other shipped models, for its row.
 det2_models=$work/models_detector2
@@ -45,6 +51,11 @@ json.dump(keep, open(sys.argv[2], "w"), indent=1, sort_keys=True)
 EOF
 }
 
+# The regression test's three modes, exactly as the test runs them.
+run regression_rgb_gt regression --detections gt
+run regression_rgbod_gt regression --detections gt --rgb-od
+run regression_rgb_detector regression --detections model
+
 for set in v1 v2; do
   run "${set}_oracle" $set --detections gt --nocs gt --depth observed
   run "${set}_rgb_gt" $set --detections gt
@@ -54,6 +65,7 @@ for set in v1 v2; do
   run "${set}_rgb_gt_no_refine" $set --detections gt --no-refine
 done
 if [[ -z ${ONLY:-} ]]; then
+  $msos check-models "$work/v1_camera" --split val --models models --json "$out/check_models_v1_camera.json" >/dev/null
   for d in default detector2; do
     models=models; [[ $d == detector2 ]] && models=$det2_models
     $msos check-models "$work/v2" --split val --models "$models" --detector-only --json "$out/check_detector_${d}_v2.json" \
@@ -77,9 +89,62 @@ for s in ["v1", "v2"]:
         args = d["args"].replace(str(out.parent.parent / "work"), "work")
         print(f"| {label} | `{args}` | " + " | ".join(f"{d['mean_ap_percent'][c]:.1f}" for c in cols) + " |")
     gt = json.load(open(out / f"{s}_rgb_gt.json"))["mean_ap_percent"]
-    for name in ["rgb_detector", "rgb_detector2"]:
+    for name, label in [("rgb_detector", "Default detector"), ("rgb_detector2", "detector/2")]:
         det = json.load(open(out / f"{s}_{name}.json"))["mean_ap_percent"]
-        print(f"\n{name} / GT masks: " + ", ".join(f"{c} {100 * det[c] / gt[c]:.0f} %" for c in ["3D25", "3D50", "10deg10cm"] if gt[c] > 0))
+        print(f"\n{label} / GT masks: " + ", ".join(f"{c} {100 * det[c] / gt[c]:.0f} %" for c in ["3D25", "3D50", "10deg10cm"] if gt[c] > 0))
+
+# models/README.md, "Which detector is the default": both detectors on both sets.
+checks = {d: json.load(open(out / f"check_detector_{d}_v2.json")) for d in ["default", "detector2"]}
+camera = json.load(open(out / "check_models_v1_camera.json"))
+print("\n| set | detector | 3D25 | 3D50 | 10°10cm | mask recall / precision at IoU 0.5 | detections per real negative photo |")
+print("|---|---|---|---|---|---|---|")
+for s, set_label in [("v1", "v1"), ("v2", "v2 with photos")]:
+    first = json.load(open(out / f"{s}_rgb_gt.json"))
+    size = f" ({first['num_images']} frames, {sum(first['num_gt_per_class'].values())} objects)"
+    for name, d, label in [("rgb_detector", "default", "detector/1"), ("rgb_detector2", "detector2", "detector/2")]:
+        m = json.load(open(out / f"{s}_{name}.json"))["mean_ap_percent"]
+        r = checks[d]["real_photos"]
+        if s == "v2":
+            masks = f"{checks[d]['detector_recall_at_iou50']:.3f} / {checks[d]['detector_precision_at_iou50']:.3f}"
+        elif d == "default":
+            masks = f"{camera['detector_recall_at_iou50']:.3f} / {camera['detector_precision_at_iou50']:.3f} (on the CAMERA-K v1 set)"
+        else:
+            masks = "—"
+        negatives = f"{r['negative_detections_per_photo']:.3g} ({r['negative_detections']} in {r['negative_photos']} photos)"
+        row_set = set_label + size if label == "detector/1" else set_label
+        print(f"| {row_set} | {label} | {m['3D25']:.1f} | {m['3D50']:.1f} | {m['10deg10cm']:.1f} | {masks} | {negatives} |")
+c = json.load(open(out / "check_models_v1_camera.json"))
+spread = lambda s: f"median **{s['median']:.3f}**, p90 {s['p90']:.3f}"
+print(f"\ncheck-models, v1 set with CAMERA25 intrinsics ({c['frames']} frames, {c['gt_instances']} GT instances)\n")
+print("| metric | value | first target (issue) |\n|---|---|---|")
+print(f"| depth Z relative error, {c['depth_rel_error']['count']} crops | {spread(c['depth_rel_error'])} | median ≤ 0.10 |")
+print(f"| radius R relative error (`R = r_norm·Z`) | {spread(c['radius_rel_error'])} | median ≤ 0.10{' — **not met**' if c['radius_rel_error']['median'] > 0.10 else ''} |")
+print(f"| radius R relative error after the lifting's box fit (what `msos predict` uses) | {spread(c['lifted_radius_rel_error']).replace('**', '')} | — |")
+print(f"| voxel IoU (mean) | {c['voxel_iou_mean']:.3f} | — |")
+print(f"| mesh chamfer ×10³ (normalised view frame, unit = box diagonal; 10k samples each), cubified → refined | {1e3 * c['chamfer_cubified_mean']:.3f} → **{1e3 * c['chamfer_refined_mean']:.3f}** | — |")
+print(f"| mesh normal consistency, cubified → refined | {c['normal_consistency_cubified_mean']:.3f} → {c['normal_consistency_refined_mean']:.3f} | — |")
+print(f"| NOCS error, symmetry-aware (mean, NOCS units) | **{c['nocs_error_mean']:.4f}** | ≤ 0.08 |")
+print(f"| detector recall at mask IoU 0.5 (all {c['gt_instances']} GT) | **{c['detector_recall_at_iou50']:.3f}** | ≥ 0.9{' — **not met**' if c['detector_recall_at_iou50'] < 0.9 else ''} |")
+print(f"| detector recall at mask IoU 0.5, GT ≥ 1000 px ({c['large_gt_instances']}) | {c['detector_recall_at_iou50_large']:.3f} | — |")
+print(f"| detector precision at mask IoU 0.5 ({c['detections']} detections) | {c['detector_precision_at_iou50']:.3f} | — |")
+print(f"| detector mean best mask IoU per GT | {c['detector_mean_best_mask_iou']:.3f} | — |")
+
+# The regression test's table: measured, and in brackets the floors the test derives from these
+# JSON files (measured − max(2, 10 %)) for the columns it checks.
+checked = {"rgb_gt": ["3D25", "3D50", "10deg10cm", "10cm"], "rgbod_gt": ["3D50", "3D75", "5deg5cm", "10deg5cm"],
+           "rgb_detector": ["3D25", "3D50", "10deg10cm", "10cm"]}
+labels = {"rgb_gt": "RGB, GT masks (`--detections gt`)", "rgbod_gt": "RGB-OD, GT masks (`--rgb-od`)", "rgb_detector": "RGB, shipped detector (`--detections model`)"}
+rcols = ["3D25", "3D50", "3D75", "5deg5cm", "10deg5cm", "10deg10cm", "10cm"]
+d = json.load(open(out / "regression_rgb_gt.json"))
+print(f"\nregression set ({d['num_images']} frames, {sum(d['num_gt_per_class'].values())} GT objects)\n")
+print("| run | 3D25 | 3D50 | 3D75 | 5°5cm | 10°5cm | 10°10cm | 10cm |\n|---|---|---|---|---|---|---|---|")
+for run, label in labels.items():
+    m = json.load(open(out / f"regression_{run}.json"))["mean_ap_percent"]
+    cell = lambda c: f"{m[c]:.1f} (floor {m[c] - max(2, 0.1 * m[c]):.1f})" if c in checked[run] else f"{m[c]:.1f}"
+    print(f"| {label} | " + " | ".join(cell(c) for c in rcols) + " |")
+
+bins = [b for b in checks["detector2"]["detector_calibration"] if b["detections"] > 0]
+print("\ndetector/2's precision per score bin on the v2 set: " + ", ".join(f"{b['precision_at_iou50']:.2f} at {b['score_from']:g}–{b['score_to']:g}" for b in bins))
 for d in ["default", "detector2"]:
     c = json.load(open(out / f"check_detector_{d}_v2.json"))
     r = c["real_photos"]

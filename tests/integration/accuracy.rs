@@ -5,8 +5,8 @@
 //! `msos batch` runs over it through the binary with the checkout's `models/` (pinned with
 //! `--models`, never `$MSOS_MODELS`) in three modes — RGB with GT masks, RGB-OD with GT masks,
 //! RGB with the shipped detector — and `msos eval --iou legacy --json` scores each; the mean AP
-//! over the six classes must stay above the floors of [`FLOORS`], set a little under the shipped
-//! models' own figures on this set. The runs use `--outputs none --shape-samples 0` (the outputs
+//! over the six classes must stay above floors a little under the shipped models' own figures on
+//! this set (`docs/accuracy/regression_*.json`, from `scripts/accuracy.sh`). The runs use `--outputs none --shape-samples 0` (the outputs
 //! and shape metrics are tested in `batch.rs`) and keep the mesh refinement (the default path).
 //!
 //! Then the example scene (`examples/scene`) through `msos predict` against its `gt.json`: every
@@ -33,33 +33,29 @@ const SEED: u64 = 7003;
 const SCENES: u32 = 5;
 const FRAMES_PER_SCENE: u32 = 4;
 
-/// One floor: in run `run`, the mean AP (%) of column `column` must be at least `floor`.
-struct Floor {
-    run: &'static str,
-    column: &'static str,
-    /// What the shipped models score (see models/README.md, "Accuracy regression test").
-    measured: f64,
-    floor: f64,
+/// The columns each run is held to (mean AP over the six classes, %).
+const CHECKED: [(&str, [&str; 4]); 3] = [
+    ("rgb_gt", ["3D25", "3D50", "10deg10cm", "10cm"]),
+    ("rgbod_gt", ["3D50", "3D75", "5deg5cm", "10deg5cm"]),
+    ("rgb_detector", ["3D25", "3D50", "10deg10cm", "10cm"]),
+];
+
+/// What the shipped models score in `run` on this set: `docs/accuracy/regression_<run>.json`,
+/// written by `scripts/accuracy.sh` (which makes the same set with `msos synth` and runs the same
+/// commands) and committed with the models. Replacing a model means rerunning that script.
+fn measured(run: &str) -> serde_json::Value {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("docs/accuracy/regression_{run}.json"));
+    let json: serde_json::Value = serde_json::from_slice(&std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))).unwrap();
+    assert_eq!(json["num_images"], (SCENES * FRAMES_PER_SCENE) as u64, "{}: made on another set", path.display());
+    json["mean_ap_percent"].clone()
 }
 
-/// The shipped models' mean AP on the set above (`msos eval --iou legacy`), and the floors.
-/// Floors are the measured figure less max(2 points, 10 %): RANSAC and ONNX Runtime are
-/// deterministic here, so the margin only absorbs other CPUs' float rounding; a worse model
-/// moves these by far more (the MSOS Z head scaled by 1.2 fails RGB 3D25 and 10°10cm).
-const FLOORS: [Floor; 12] = [
-    Floor { run: "rgb_gt", column: "3D25", measured: 78.8, floor: 70.9 },
-    Floor { run: "rgb_gt", column: "3D50", measured: 31.7, floor: 28.5 },
-    Floor { run: "rgb_gt", column: "10deg10cm", measured: 15.9, floor: 13.9 },
-    Floor { run: "rgb_gt", column: "10cm", measured: 42.1, floor: 37.9 },
-    Floor { run: "rgbod_gt", column: "3D50", measured: 83.2, floor: 74.9 },
-    Floor { run: "rgbod_gt", column: "3D75", measured: 63.9, floor: 57.5 },
-    Floor { run: "rgbod_gt", column: "5deg5cm", measured: 22.7, floor: 20.4 },
-    Floor { run: "rgbod_gt", column: "10deg5cm", measured: 54.2, floor: 48.8 },
-    Floor { run: "rgb_detector", column: "3D25", measured: 42.3, floor: 38.1 },
-    Floor { run: "rgb_detector", column: "3D50", measured: 17.1, floor: 15.1 },
-    Floor { run: "rgb_detector", column: "10deg10cm", measured: 17.2, floor: 15.2 },
-    Floor { run: "rgb_detector", column: "10cm", measured: 29.1, floor: 26.2 },
-];
+/// The floor under a measured figure: less max(2 points, 10 %). RANSAC and ONNX Runtime are
+/// deterministic here, so the margin only absorbs other CPUs' float rounding; a worse model moves
+/// the figures by far more (the MSOS Z head scaled by 1.2 fails RGB 3D25 and the detector's 3D25).
+fn floor(measured: f64) -> f64 {
+    measured - (0.1 * measured).max(2.0)
+}
 
 /// `--detections gt` (RGB), `--detections gt --rgb-od`, `--detections model`.
 const RUNS: [(&str, &[&str]); 3] =
@@ -116,13 +112,14 @@ fn check_run(run: &str) {
     let metrics = batch_and_eval(run, extra, out.path());
     let mean = &metrics["summary_percent"]["mean"];
     println!("{run}: mean AP % {mean}");
-    let floors: Vec<&Floor> = FLOORS.iter().filter(|f| f.run == run).collect();
-    assert!(!floors.is_empty(), "{run}: no floors");
-    let failed: Vec<String> = floors
+    let shipped = measured(run);
+    let (_, columns) = CHECKED.iter().find(|(name, _)| *name == run).unwrap();
+    let failed: Vec<String> = columns
         .iter()
-        .filter_map(|f| {
-            let value = mean[f.column].as_f64().unwrap_or(f64::NAN);
-            (value.is_nan() || value < f.floor).then(|| format!("{} {}: {value:.1} < floor {:.1} (shipped models: {:.1})", f.run, f.column, f.floor, f.measured))
+        .filter_map(|&column| {
+            let value = mean[column].as_f64().unwrap_or(f64::NAN);
+            let shipped = shipped[column].as_f64().unwrap_or_else(|| panic!("{run}: no {column} in the committed figures"));
+            (value.is_nan() || value < floor(shipped)).then(|| format!("{run} {column}: {value:.1} < floor {:.1} (shipped models: {shipped:.1})", floor(shipped)))
         })
         .collect();
     assert!(failed.is_empty(), "accuracy below the floors — a worse model?\n{}\nall: {mean}", failed.join("\n"));

@@ -19,12 +19,12 @@ fn main() {
     let head = Path::new(".git/HEAD");
     if head.is_file() {
         println!("cargo:rerun-if-changed=.git/HEAD");
-        if let Ok(text) = std::fs::read_to_string(head) {
-            if let Some(reference) = text.strip_prefix("ref: ") {
-                let path = Path::new(".git").join(reference.trim());
-                if path.is_file() {
-                    println!("cargo:rerun-if-changed={}", path.display());
-                }
+        if let Ok(text) = std::fs::read_to_string(head)
+            && let Some(reference) = text.strip_prefix("ref: ")
+        {
+            let path = Path::new(".git").join(reference.trim());
+            if path.is_file() {
+                println!("cargo:rerun-if-changed={}", path.display());
             }
         }
         if Path::new(".git/packed-refs").is_file() {

@@ -86,7 +86,7 @@ pub enum DetectorShards {
 
 pub fn run(args: CropsArgs) -> anyhow::Result<super::ExitCode> {
     let (det_w, det_h) = parse_size(&args.detector_size).with_context(|| format!("--detector-size {}", args.detector_size))?;
-    if args.size < 16 || args.size % 16 != 0 {
+    if args.size < 16 || !args.size.is_multiple_of(16) {
         bail!("--size must be a positive multiple of 16 (the networks downsample by 16), got {}", args.size);
     }
     if args.no_instances && args.detector == DetectorShards::None {

@@ -73,10 +73,10 @@ pub struct DetectArgs {
 }
 
 pub fn run(args: DetectArgs) -> anyhow::Result<super::ExitCode> {
-    if let Some(t) = args.score_threshold {
-        if !(0.0..=1.0).contains(&t) {
-            bail!("--score-threshold must be in [0, 1], got {t}");
-        }
+    if let Some(t) = args.score_threshold
+        && !(0.0..=1.0).contains(&t)
+    {
+        bail!("--score-threshold must be in [0, 1], got {t}");
     }
     if args.out.is_dir() {
         bail!("--out {} is a folder; give the results file to write", args.out.display());

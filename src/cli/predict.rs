@@ -338,12 +338,12 @@ pub fn run(args: PredictArgs) -> anyhow::Result<ExitCode> {
 /// The intrinsics of `--intrinsics`, bound to the image size (an error if they name another).
 fn bind_intrinsics(spec: &str, size: ImageSize) -> anyhow::Result<Intrinsics> {
     let intrinsics = resolve_intrinsics(spec).context("reading the intrinsics")?;
-    if let Some(k) = intrinsics.size() {
-        if k != size {
-            bail!("--intrinsics {spec} is for {}x{} images, but the image is {}x{}", k.width, k.height, size.width, size.height);
-        }
+    if let Some(k) = intrinsics.size()
+        && k != size
+    {
+        bail!("--intrinsics {spec} is for {}x{} images, but the image is {}x{}", k.width, k.height, size.width, size.height);
     }
-    Ok(intrinsics.with_size(size)?)
+    intrinsics.with_size(size).with_context(|| format!("--intrinsics {spec}, for the {}x{} image", size.width, size.height))
 }
 
 /// The detections of a file as the pipeline takes them, and what the reader found.

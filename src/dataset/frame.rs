@@ -289,10 +289,10 @@ fn attach_gt(instances: &mut [FrameInstance], file: &AnyGtFile, path: &Path) -> 
             }
         }
         AnyGtFile::Converted(c) => {
-            if let Some(ids) = &c.gt_instance_ids {
-                if *ids != ours {
-                    return Err(inconsistent(format!("lists instances {ids:?}, the mask holds {ours:?}")));
-                }
+            if let Some(ids) = &c.gt_instance_ids
+                && *ids != ours
+            {
+                return Err(inconsistent(format!("lists instances {ids:?}, the mask holds {ours:?}")));
             }
             let classes: Vec<u8> = instances.iter().map(|i| i.category.class_id()).collect();
             if c.gt_class_ids != classes {

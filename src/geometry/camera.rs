@@ -70,6 +70,15 @@ impl Intrinsics {
                     s.width, s.height
                 )));
             }
+            // A principal point more than one image size outside the image is a unit or axis
+            // mistake (millimetres for pixels, a K of another camera), never a real camera.
+            let (w, h) = (f64::from(s.width), f64::from(s.height));
+            if !((-w..=2.0 * w).contains(&cx) && (-h..=2.0 * h).contains(&cy)) {
+                return Err(GeometryError::InvalidIntrinsics(format!(
+                    "the principal point ({cx}, {cy}) is more than one image size outside the {}x{} image",
+                    s.width, s.height
+                )));
+            }
         }
         Ok(Self { fx, fy, cx, cy, size })
     }

@@ -277,13 +277,13 @@ impl RasterBuffer {
         if !(config.near_m.is_finite() && config.near_m > 0.0) {
             return Err(GeometryError::InvalidConfig(format!("near_m must be finite and > 0, got {}", config.near_m)));
         }
-        if let Some(k_size) = intrinsics.size() {
-            if k_size != self.size {
-                return Err(GeometryError::InvalidRaster(format!(
-                    "intrinsics are for {}x{} but the buffer is {}x{}",
-                    k_size.width, k_size.height, self.size.width, self.size.height
-                )));
-            }
+        if let Some(k_size) = intrinsics.size()
+            && k_size != self.size
+        {
+            return Err(GeometryError::InvalidRaster(format!(
+                "intrinsics are for {}x{} but the buffer is {}x{}",
+                k_size.width, k_size.height, self.size.width, self.size.height
+            )));
         }
         if mesh_id == NO_HIT {
             return Err(GeometryError::InvalidRaster(format!("mesh id {NO_HIT} is reserved for empty pixels")));

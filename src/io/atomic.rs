@@ -63,9 +63,30 @@ fn temp_sibling(path: &Path) -> PathBuf {
     path.with_file_name(format!(".{name}.tmp.{}", std::process::id()))
 }
 
+/// The process id of the writer that owns a temporary file of this module, by its file name
+/// (`.<target>.tmp.<pid>`); `None` for any other name. A process killed between writing and
+/// renaming leaves its temporary behind (the target is untouched); a later run can remove it.
+pub fn temporary_owner(file_name: &str) -> Option<u32> {
+    let (stem, pid) = file_name.rsplit_once(".tmp.")?;
+    if !stem.starts_with('.') || stem.len() < 2 {
+        return None;
+    }
+    pid.parse().ok()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn temporaries_are_told_by_name_with_their_owner() {
+        let tmp = temp_sibling(Path::new("dir/0001.json"));
+        let name = tmp.file_name().unwrap().to_str().unwrap();
+        assert_eq!(temporary_owner(name), Some(std::process::id()));
+        for other in ["0001.json", ".0001.json", ".tmp.12", "a.tmp.12", ".x.tmp.twelve"] {
+            assert_eq!(temporary_owner(other), None, "{other}");
+        }
+    }
 
     #[test]
     fn writes_whole_file_and_leaves_no_temporary() {

@@ -185,10 +185,19 @@ pub fn runs_from_mask(mask: &[bool], height: u32, width: u32) -> Vec<u64> {
 }
 
 /// The runs of one polygon `[x1, y1, x2, y2, …]` over an `height × width` image, bit for bit
-/// those of pycocotools' `rleFrPoly` (see the module docs for the rule). The caller checks that
-/// there are at least 3 finite points.
-pub fn polygon_runs(xy: &[f64], height: u32, width: u32) -> Vec<u64> {
+/// those of pycocotools' `rleFrPoly` (see the module docs for the rule). Fails on fewer than 3
+/// points, an odd count, a non-finite number, or a vertex more than four image sizes outside the
+/// image (x outside `[−4w, 5w]`, y outside `[−4h, 5h]`): the outline is walked point by point on
+/// a 5× grid, so a far vertex would make that walk huge for no pixel.
+pub fn polygon_runs(xy: &[f64], height: u32, width: u32) -> Result<Vec<u64>, String> {
     const SCALE: f64 = 5.0;
+    if xy.len() < 6 || !xy.len().is_multiple_of(2) {
+        return Err(format!("{} numbers; a polygon is at least 3 points [x1, y1, x2, y2, x3, y3, …]", xy.len()));
+    }
+    let (wf, hf) = (f64::from(width), f64::from(height));
+    if let Some(k) = (0..xy.len() / 2).find(|&k| !(-4.0 * wf..=5.0 * wf).contains(&xy[2 * k]) || !(-4.0 * hf..=5.0 * hf).contains(&xy[2 * k + 1])) {
+        return Err(format!("vertex ({}, {}) lies more than four image sizes outside the {width}x{height} image (or is not finite)", xy[2 * k], xy[2 * k + 1]));
+    }
     let (h, w) = (i64::from(height), i64::from(width));
     let k = xy.len() / 2;
     // Vertices on the 5× grid; `as i64` truncates toward zero like C's `(int)` cast.
@@ -264,7 +273,7 @@ pub fn polygon_runs(xy: &[f64], height: u32, width: u32) -> Vec<u64> {
             }
         }
     }
-    runs
+    Ok(runs)
 }
 
 #[cfg(test)]
@@ -318,14 +327,14 @@ mod tests {
     #[test]
     fn polygon_square_covers_the_pixels_whose_centres_it_holds() {
         // The square [2.5, 7.5]²: pixel centres c + ½ in (2.5, 7.5] → columns and rows 3..=7.
-        let runs = polygon_runs(&[2.5, 2.5, 7.5, 2.5, 7.5, 7.5, 2.5, 7.5], 10, 10);
+        let runs = polygon_runs(&[2.5, 2.5, 7.5, 2.5, 7.5, 7.5, 2.5, 7.5], 10, 10).unwrap();
         let mask = mask_from_runs(&runs, 10, 10).unwrap();
         let expected: Vec<bool> = (0..100).map(|k| (3..=7).contains(&(k % 10)) && (3..=7).contains(&(k / 10))).collect();
         assert_eq!(mask, expected);
         // Degenerate outlines: repeated points, a line; no panic, no pixel.
-        assert_eq!(polygon_runs(&[3.0, 3.0, 3.0, 3.0, 3.0, 3.0], 10, 10), vec![100]);
-        assert_eq!(polygon_runs(&[0.0, 0.0, 10.0, 0.0, 20.0, 0.0], 10, 30), vec![300]);
+        assert_eq!(polygon_runs(&[3.0, 3.0, 3.0, 3.0, 3.0, 3.0], 10, 10).unwrap(), vec![100]);
+        assert_eq!(polygon_runs(&[0.0, 0.0, 10.0, 0.0, 20.0, 0.0], 10, 30).unwrap(), vec![300]);
         // Beyond the image: clipped.
-        assert_eq!(polygon_runs(&[-10.0, -10.0, 700.0, -10.0, 700.0, 500.0, -10.0, 500.0], 480, 640), vec![0, 307_200]);
+        assert_eq!(polygon_runs(&[-10.0, -10.0, 700.0, -10.0, 700.0, 500.0, -10.0, 500.0], 480, 640).unwrap(), vec![0, 307_200]);
     }
 }

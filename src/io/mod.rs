@@ -6,6 +6,7 @@
 
 pub mod atomic;
 pub mod coco;
+pub mod decode;
 pub mod detections;
 pub mod error;
 pub mod glb;

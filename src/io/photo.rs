@@ -1,8 +1,9 @@
 //! The input photo of `msos predict`: a PNG or JPEG file read as 8-bit RGB.
 //!
-//! The format is told by the file's content, not its name. Alpha is dropped and grey is
-//! expanded; 16-bit colour is refused rather than silently rescaled (a 16-bit PNG is more
-//! likely a depth image given by mistake).
+//! The format is told by the file's content, not its name. Decoding is bounded
+//! ([`super::decode`]: a decompression bomb or a huge declared size is refused from its header).
+//! Alpha is dropped, grey and palette images are expanded, 16-bit colour is rounded to 8 bits;
+//! 16-bit grey is refused (it is far more likely a depth image given by mistake than a photo).
 
 use std::path::Path;
 
@@ -14,15 +15,25 @@ use super::IoError;
 pub fn read_photo(path: &Path) -> Result<RgbImage, IoError> {
     let bytes = std::fs::read(path).map_err(|source| IoError::Read { path: path.to_path_buf(), source })?;
     let invalid = |message: String| IoError::Invalid { path: path.to_path_buf(), message };
+    if bytes.is_empty() {
+        return Err(invalid("the file is empty (0 bytes)".to_owned()));
+    }
     let format = image::guess_format(&bytes).map_err(|_| invalid("not a PNG or JPEG image".to_owned()))?;
     if !matches!(format, image::ImageFormat::Png | image::ImageFormat::Jpeg) {
         return Err(invalid(format!("{format:?} images are not supported (PNG or JPEG)")));
     }
-    let image = image::load_from_memory_with_format(&bytes, format).map_err(|err| invalid(format!("cannot decode the image: {err}")))?;
+    let image = super::decode::decode_image(&bytes, format, path)?;
     match image {
         DynamicImage::ImageRgb8(rgb) => Ok(rgb),
-        DynamicImage::ImageRgba8(_) | DynamicImage::ImageLuma8(_) | DynamicImage::ImageLumaA8(_) => Ok(image.to_rgb8()),
-        other => Err(invalid(format!("unsupported pixel type {:?} (8-bit colour or grey expected)", other.color()))),
+        DynamicImage::ImageRgba8(_)
+        | DynamicImage::ImageLuma8(_)
+        | DynamicImage::ImageLumaA8(_)
+        | DynamicImage::ImageRgb16(_)
+        | DynamicImage::ImageRgba16(_) => Ok(image.to_rgb8()),
+        DynamicImage::ImageLuma16(_) | DynamicImage::ImageLumaA16(_) => {
+            Err(invalid("a 16-bit grey image: a depth map? A colour (or 8-bit grey) photo is expected".to_owned()))
+        }
+        other => Err(invalid(format!("unsupported pixel type {:?} (8- or 16-bit colour, or 8-bit grey expected)", other.color()))),
     }
 }
 

@@ -79,8 +79,7 @@ pub fn write_depth_png(path: &Path, image: &Depth16Image) -> Result<(), IoError>
 
 fn decode(path: &Path) -> Result<DynamicImage, IoError> {
     let bytes = std::fs::read(path).map_err(|source| IoError::Read { path: path.to_path_buf(), source })?;
-    image::load_from_memory_with_format(&bytes, image::ImageFormat::Png)
-        .map_err(|e| IoError::Invalid { path: path.to_path_buf(), message: format!("not a readable PNG: {e}") })
+    super::decode::decode_image(&bytes, image::ImageFormat::Png, path)
 }
 
 fn unsupported(path: &Path, what: &str, image: &DynamicImage) -> IoError {

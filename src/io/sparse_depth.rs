@@ -42,8 +42,9 @@ pub enum SparseDepth {
     MapMm(Depth16Image),
 }
 
-/// Reads a sparse-depth file (see the module docs). Errors name the file; which point belongs
-/// to which object (and whether it lies in the image) is checked by the pipeline.
+/// Reads a sparse-depth file (see the module docs); every depth must be finite and > 0. Errors
+/// name the file (and the point); which point belongs to which object (and whether it lies in
+/// the image) is checked by the pipeline.
 pub fn read_sparse_depth_json(path: &Path) -> Result<Vec<SparseDepthPoint>, IoError> {
     let text = std::fs::read_to_string(path).map_err(|source| IoError::Read { path: path.to_path_buf(), source })?;
     parse_sparse_depth_json(&text, path)
@@ -54,6 +55,12 @@ fn parse_sparse_depth_json(text: &str, path: &Path) -> Result<Vec<SparseDepthPoi
         path: path.to_path_buf(),
         message: format!("not a sparse-depth file ({err}); expected {{\"points\": [{{\"u\": 320, \"v\": 240, \"depth_m\": 1.2}}]}} or a uint16 depth PNG"),
     })?;
+    if let Some((i, p)) = file.points.iter().enumerate().find(|(_, p)| !(p.depth_m.is_finite() && p.depth_m > 0.0)) {
+        return Err(IoError::Invalid {
+            path: path.to_path_buf(),
+            message: format!("point {i}: depth_m {} is not a depth (a finite number of metres > 0)", p.depth_m),
+        });
+    }
     Ok(file.points)
 }
 

@@ -166,12 +166,12 @@ pub fn object_metrics(
                 buffer.clear();
                 if buffer.draw(&lift.mesh_in_camera, &Similarity3::identity(), &prediction.intrinsics, 0, &config.raster).is_ok() {
                     let mask = instance_mask(frame, instance.instance_id);
-                    if let Ok(d) = depth_metrics(buffer.depth_m(), gt_depth.depth_m(), &mask, &config.depth) {
-                        if d.pixels > 0 {
-                            metrics.depth_rmse_m = Some(d.rmse_m);
-                            metrics.depth_rel = Some(d.rel);
-                            metrics.depth_delta125 = Some(d.delta125);
-                        }
+                    if let Ok(d) = depth_metrics(buffer.depth_m(), gt_depth.depth_m(), &mask, &config.depth)
+                        && d.pixels > 0
+                    {
+                        metrics.depth_rmse_m = Some(d.rmse_m);
+                        metrics.depth_rel = Some(d.rel);
+                        metrics.depth_delta125 = Some(d.delta125);
                     }
                 }
             }

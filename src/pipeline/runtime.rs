@@ -209,10 +209,10 @@ pub fn library_in_dir(dir: &Path) -> Option<PathBuf> {
         } else {
             None
         };
-        if let Some(version) = version {
-            if best.as_ref().is_none_or(|(v, _)| version > *v) {
-                best = Some((version, entry.path()));
-            }
+        if let Some(version) = version
+            && best.as_ref().is_none_or(|(v, _)| version > *v)
+        {
+            best = Some((version, entry.path()));
         }
     }
     best.map(|(_, path)| path)

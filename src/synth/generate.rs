@@ -166,10 +166,10 @@ impl SynthConfig {
         if self.style == SynthStyle::V1 && (self.photos.is_some() || self.focal_px.is_some()) {
             return Err(SynthError::InvalidConfig("photos and focal-length ranges are v2 options (--style v2)".into()));
         }
-        if let Some((lo, hi)) = self.focal_px {
-            if !(lo.is_finite() && hi.is_finite() && 10.0 <= lo && lo <= hi && hi <= 100_000.0) {
-                return Err(SynthError::InvalidConfig(format!("focal length range {lo}..{hi} px (need 10 ≤ min ≤ max)")));
-            }
+        if let Some((lo, hi)) = self.focal_px
+            && !(lo.is_finite() && hi.is_finite() && 10.0 <= lo && lo <= hi && hi <= 100_000.0)
+        {
+            return Err(SynthError::InvalidConfig(format!("focal length range {lo}..{hi} px (need 10 ≤ min ≤ max)")));
         }
         self.sensor.validate()
     }

@@ -296,7 +296,8 @@ impl PhotoBank {
 fn load_one(name: &str, path: &Path, config: &PhotoBankConfig) -> Result<(Arc<Photo>, u64), SynthError> {
     let bytes = std::fs::read(path).map_err(|source| IoError::Read { path: path.to_path_buf(), source })?;
     let invalid = |message: String| SynthError::Io(IoError::Invalid { path: path.to_path_buf(), message });
-    let image = image::load_from_memory(&bytes).map_err(|e| invalid(format!("cannot decode the photo: {e}")))?;
+    let format = image::guess_format(&bytes).map_err(|e| invalid(format!("cannot decode the photo: {e}")))?;
+    let image = crate::io::decode::decode_image(&bytes, format, path).map_err(SynthError::Io)?;
     let image = image.to_rgb8();
     let (w, h) = image.dimensions();
     if w.min(h) < config.min_side_px {
@@ -408,7 +409,7 @@ mod tests {
         assert!(err.contains("no .jpg") && err.contains(&dir.path().display().to_string()), "{err}");
         std::fs::write(dir.path().join("broken.jpg"), b"\xff\xd8\xffnot really").unwrap();
         let err = PhotoBank::load(dir.path(), &PhotoBankConfig::default()).unwrap_err().to_string();
-        assert!(err.contains("broken.jpg") && err.contains("cannot decode"), "{err}");
+        assert!(err.contains("broken.jpg") && err.contains("not a readable JPEG"), "{err}");
         std::fs::remove_file(dir.path().join("broken.jpg")).unwrap();
         gradient(20, 20).save(dir.path().join("tiny.png")).unwrap();
         let err = PhotoBank::load(dir.path(), &PhotoBankConfig::default()).unwrap_err().to_string();

@@ -191,10 +191,10 @@ impl WallStyle {
         let azimuth = dir[2].atan2(dir[0]);
         let t = (elevation / 0.6 + 0.5).clamp(0.0, 1.0);
         let mut c = mix(self.bottom, self.top, t);
-        if let Some((color, freq)) = self.stripes {
-            if (azimuth * freq).sin() > 0.6 {
-                c = mix(c, color, 0.5);
-            }
+        if let Some((color, freq)) = self.stripes
+            && (azimuth * freq).sin() > 0.6
+        {
+            c = mix(c, color, 0.5);
         }
         scale(c, 0.85 + 0.2 * fbm(azimuth * 6.0, elevation * 6.0, 3, self.seed))
     }

@@ -15,19 +15,24 @@ use msos::synth::generate::{generate, SynthConfig};
 use crate::common::msos_bin;
 
 /// A synth set of `scenes × frames` under `dir/data`.
-fn synth_set(dir: &Path, scenes: u32, frames: u32, seed: u64) -> PathBuf {
+pub(crate) fn synth_set(dir: &Path, scenes: u32, frames: u32, seed: u64) -> PathBuf {
     let root = dir.join("data");
     generate(&SynthConfig::new(scenes, frames, seed, "val", Intrinsics::camera25()), &root, &|| {}).unwrap();
     root
 }
 
-fn batch(root: &Path, out: &Path, extra: &[&str]) -> Output {
-    let mut command = msos_bin();
-    command.arg("batch").arg(root).args(["--split", "val", "--out"]).arg(out).args(["--shape-samples", "200", "--no-refine"]).args(extra);
-    command.output().unwrap()
+pub(crate) fn batch(root: &Path, out: &Path, extra: &[&str]) -> Output {
+    batch_command(root, out, extra).output().unwrap()
 }
 
-fn text(out: &Output) -> String {
+/// The `msos batch` command of [`batch`], to spawn.
+pub(crate) fn batch_command(root: &Path, out: &Path, extra: &[&str]) -> std::process::Command {
+    let mut command = msos_bin();
+    command.arg("batch").arg(root).args(["--split", "val", "--out"]).arg(out).args(["--shape-samples", "200", "--no-refine"]).args(extra);
+    command
+}
+
+pub(crate) fn text(out: &Output) -> String {
     format!("stdout:\n{}\nstderr:\n{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr))
 }
 

@@ -59,7 +59,7 @@ fn polygons_rasterise_as_pycocotools() {
         let mut mask = vec![false; (h * w) as usize];
         for polygon in case["polygons"].as_array().unwrap() {
             let xy: Vec<f64> = polygon.as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
-            let part = mask_from_runs(&polygon_runs(&xy, h, w), h, w).unwrap();
+            let part = mask_from_runs(&polygon_runs(&xy, h, w).unwrap(), h, w).unwrap();
             mask.iter_mut().zip(part).for_each(|(m, p)| *m |= p);
         }
         let diff = mask.iter().zip(&expected).filter(|(a, b)| a != b).count();

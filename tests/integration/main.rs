@@ -4,11 +4,13 @@
 
 mod accuracy;
 mod batch;
+mod batch_faults;
 mod coco;
 mod detect;
 mod common;
 mod convert_nocs;
 mod gltf_validator;
+mod hostile;
 mod meshes;
 mod models;
 mod modes;
@@ -16,6 +18,7 @@ mod eval;
 mod predict;
 mod predict_cli;
 mod predict_inputs;
+mod properties;
 mod runtime;
 mod synth;
 mod training_cli;

@@ -6,11 +6,11 @@
 use std::path::{Path, PathBuf};
 use std::process::Output;
 
-use image::{GrayImage, RgbImage};
-use msos::io::png::{write_gray_png, write_rgb_png};
+use image::GrayImage;
+use msos::io::png::write_gray_png;
 use msos::io::prediction::{PredictionFile, StatusRecord};
 
-use crate::common::msos_bin;
+use crate::common::{msos_bin, Inputs};
 
 fn run(args: &[&str]) -> Output {
     msos_bin().arg("predict").args(args).output().unwrap()
@@ -22,45 +22,6 @@ fn stderr(out: &Output) -> String {
 
 fn example(name: &str) -> String {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("examples").join("scene").join(name).display().to_string()
-}
-
-/// A 64×48 image, K.json for it, a mask of its object (20×10 block) and detections using it.
-struct Inputs {
-    dir: tempfile::TempDir,
-}
-
-impl Inputs {
-    fn new() -> Self {
-        let dir = tempfile::tempdir().unwrap();
-        let rgb = RgbImage::from_fn(64, 48, |x, y| image::Rgb([(x * 4) as u8, (y * 5) as u8, 90]));
-        write_rgb_png(&dir.path().join("img.png"), &rgb).unwrap();
-        std::fs::write(dir.path().join("K.json"), r#"{"fx": 60, "fy": 60, "cx": 31.5, "cy": 23.5}"#).unwrap();
-        let mask = GrayImage::from_fn(64, 48, |x, y| image::Luma([u8::from((20..40).contains(&x) && (15..25).contains(&y)) * 255]));
-        write_gray_png(&dir.path().join("mask.png"), &mask).unwrap();
-        let inputs = Self { dir };
-        inputs.write("dets.json", r#"{"detections": [{"category": "mug", "score": 0.8, "bbox": [20, 15, 39, 24], "mask": "mask.png"}]}"#);
-        inputs
-    }
-
-    fn path(&self, name: &str) -> String {
-        self.dir.path().join(name).display().to_string()
-    }
-
-    fn write(&self, name: &str, text: &str) -> String {
-        std::fs::write(self.dir.path().join(name), text).unwrap();
-        self.path(name)
-    }
-
-    /// The output folder of a run (not created beforehand).
-    fn out(&self) -> String {
-        self.path("out")
-    }
-
-    fn assert_no_outputs(&self) {
-        let out = self.dir.path().join("out");
-        let left: Vec<_> = std::fs::read_dir(&out).map(|d| d.map(|e| e.unwrap().file_name()).collect()).unwrap_or_default();
-        assert!(left.is_empty(), "files left in {}: {left:?}", out.display());
-    }
 }
 
 /// Runs `msos predict` and checks exit code 1, that stderr names `needle`, and no outputs.

@@ -100,10 +100,10 @@ pub(super) fn read_coco_results(value: Value, path: &Path, image: ImageSpec, opt
         return Err(IoError::Invalid { path: path.to_path_buf(), message: "COCO results must be a JSON array".into() });
     };
     let entries = parse_entries(values, path)?;
-    if let Some(index) = entries.iter().position(|e| e.image_id.is_none()) {
-        if entries.iter().any(|e| e.image_id.is_some()) {
-            return Err(IoError::Invalid { path: path.to_path_buf(), message: format!("detection {index} has no image_id, but others do") });
-        }
+    if let Some(index) = entries.iter().position(|e| e.image_id.is_none())
+        && entries.iter().any(|e| e.image_id.is_some())
+    {
+        return Err(IoError::Invalid { path: path.to_path_buf(), message: format!("detection {index} has no image_id, but others do") });
     }
     let mut ids = ImageNames::default();
     for entry in &entries {
@@ -140,12 +140,11 @@ pub(super) fn read_coco_annotations(value: Value, path: &Path, image: ImageSpec,
         }
     }
     let selected = ids.select(path, options)?;
-    if let Some(listed) = file.images.iter().find(|i| Some(i.id.key()) == selected) {
-        if let (Some(w), Some(h)) = (listed.width, listed.height) {
-            if (w, h) != (image.width, image.height) {
-                return Err(invalid(format!("image {} is {w}x{h} in the file but the image is {}x{}", listed.id.key(), image.width, image.height)));
-            }
-        }
+    if let Some(listed) = file.images.iter().find(|i| Some(i.id.key()) == selected)
+        && let (Some(w), Some(h)) = (listed.width, listed.height)
+        && (w, h) != (image.width, image.height)
+    {
+        return Err(invalid(format!("image {} is {w}x{h} in the file but the image is {}x{}", listed.id.key(), image.width, image.height)));
     }
     let table = match file.categories {
         Some(categories) => IdTable::Names(categories.into_iter().map(|c| (c.id, c.name)).collect()),
@@ -280,8 +279,8 @@ fn add_entry(read: &mut DetectionsRead, index: usize, entry: CocoEntry, table: &
         }
     };
     let score = entry.score.unwrap_or(1.0);
-    if !score.is_finite() {
-        return Err(invalid(format!("score {score} is not finite")));
+    if !(score.is_finite() && (0.0..=1.0).contains(&score)) {
+        return Err(invalid(format!("score {score} is not a confidence in [0, 1]")));
     }
     let Some(segmentation) = &entry.segmentation else {
         return Err(invalid("has no segmentation (msos needs each object's mask: RLE or polygons)".into()));
@@ -367,20 +366,8 @@ fn decode_segmentation(segmentation: &Value, image: ImageSpec) -> Result<Vec<boo
                     .iter()
                     .map(|v| v.as_f64().filter(|f| f.is_finite()).ok_or_else(|| format!("polygon {p}: {v} is not a number")))
                     .collect::<Result<_, _>>()?;
-                if xy.len() < 6 || xy.len() % 2 != 0 {
-                    return Err(format!("polygon {p} has {} numbers; a polygon is at least 3 points [x1, y1, x2, y2, x3, y3, …]", xy.len()));
-                }
-                // The outline is walked point by point on a 5× grid: a vertex far outside would
-                // make that walk huge for no pixel.
-                let (w, h) = (f64::from(width), f64::from(height));
-                if let Some(k) = (0..xy.len() / 2).find(|&k| !(-w..=2.0 * w).contains(&xy[2 * k]) || !(-h..=2.0 * h).contains(&xy[2 * k + 1])) {
-                    return Err(format!(
-                        "polygon {p}: vertex ({}, {}) lies more than one image size outside the {width}x{height} image",
-                        xy[2 * k],
-                        xy[2 * k + 1]
-                    ));
-                }
-                let part = mask_from_runs(&polygon_runs(&xy, height, width), height, width)?;
+                let runs = polygon_runs(&xy, height, width).map_err(|problem| format!("polygon {p}: {problem}"))?;
+                let part = mask_from_runs(&runs, height, width)?;
                 for (m, q) in mask.iter_mut().zip(part) {
                     *m |= q;
                 }

@@ -17,10 +17,10 @@
 //!
 //! * `category`: a name (`bottle`, `bowl`, `camera`, `can`, `laptop`, `mug`, or COCO's `cup`
 //!   for a mug) or a NOCS class id (1..=6); anything else is an error.
-//! * `score`: optional, default 1.
+//! * `score`: optional, default 1; a confidence in `[0, 1]` (anything else is an error).
 //! * `bbox`: `[x_min, y_min, x_max, y_max]` in pixels, inclusive of the pixels at both ends
 //!   (columns `x_min..=x_max`), pixel-centre convention of [`crate::geometry::camera`]; it is
-//!   the box the crop is centred on and the lifting fits.
+//!   the box the crop is centred on and the lifting fits. `min ≤ max`, and it must meet the image.
 //! * `mask`: a PNG file, relative to the JSON file's folder (or absolute), of the image's size;
 //!   channel 0 non-zero = the object.
 //!
@@ -43,13 +43,13 @@
 //!   a tight box of mask columns `c0..=c1` is `x = c0, w = c1 − c0 + 1` and maps back to
 //!   `c0..=c1`). `w, h > 0`; a box that does not meet the image is an error. Optional: without
 //!   it the mask's tight box is used.
-//! * `score`: optional, default 1.
+//! * `score`: optional, default 1; in `[0, 1]`.
 //! * `segmentation` (required: msos needs each object's mask): RLE `{"size": [h, w], "counts":
 //!   "…"}` compressed (pycocotools' string) or `{"size": [h, w], "counts": [int, …]}`
 //!   uncompressed, column-major, of the image's size; or polygons `[[x1, y1, x2, y2, …], …]` in
 //!   the coordinates of `bbox`, rasterised exactly as pycocotools does and united
 //!   ([`crate::io::coco`] states the rule; identical to pycocotools on the test fixtures).
-//!   A polygon needs at least 3 points and no vertex more than one image size outside the image.
+//!   A polygon needs at least 3 points and no vertex more than four image sizes outside the image.
 //! * Ignored, as COCO tools write them: `id`, `area`, `iscrowd`; `file_name` (see *Which image*).
 //!   Other keys are errors.
 //!
@@ -298,8 +298,12 @@ fn read_own(text: &str, path: &Path, image: ImageSpec) -> Result<Vec<DetectionIn
         if !entry.bbox.iter().all(|v| v.is_finite()) || x_min > x_max || y_min > y_max {
             return Err(invalid(format!("detection {index}: bbox {:?} is not [x_min, y_min, x_max, y_max] with min ≤ max", entry.bbox)));
         }
-        if !entry.score.is_finite() {
-            return Err(invalid(format!("detection {index}: score {} is not finite", entry.score)));
+        // The same rule as a COCO box's ([x, y, x_max − x + 1, y_max − y + 1] must meet the image).
+        if x_max <= -1.0 || y_max <= -1.0 || x_min >= f64::from(image.width) || y_min >= f64::from(image.height) {
+            return Err(invalid(format!("detection {index}: bbox {:?} lies outside the {}x{} image", entry.bbox, image.width, image.height)));
+        }
+        if !(entry.score.is_finite() && (0.0..=1.0).contains(&entry.score)) {
+            return Err(invalid(format!("detection {index}: score {} is not a confidence in [0, 1]", entry.score)));
         }
         let mask_path = folder.join(&entry.mask);
         let mask = read_mask_png(&mask_path)?;

@@ -9,10 +9,17 @@
 //! and `results.jsonl` is rebuilt from all records in the folder at the end of every run. The
 //! settings that decide the records are stored as `batch.json`; a later run into the folder
 //! must match them, so `results.jsonl` never mixes two kinds of run.
+//!
+//! Runs into one folder at once are safe where they compose and refused where they would not
+//! ([`lock_out_dir`]): shards of one split run side by side (a Slurm array), each shard once;
+//! a whole-split run excludes every other run. `results.jsonl` is rebuilt under its own lock,
+//! so the last run to finish writes every record. A full disk stops the run with a clear error
+//! (no frame after it is tried, no record is half-written); `--resume` finishes it.
 
 use std::error::Error;
 use std::fmt::Display;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use rayon::prelude::*;
@@ -313,6 +320,9 @@ fn record_path(out: &Path, id: &FrameId) -> PathBuf {
 /// shard). A frame that fails is counted in the summary, not an error.
 pub fn run_batch(config: &BatchConfig, on_frame: &(dyn Fn(&FrameId, &FrameOutcome) + Sync)) -> Result<BatchSummary, PipelineError> {
     let mine = config.shard_frames();
+    std::fs::create_dir_all(&config.out).map_err(context(format!("cannot create the output folder {}", config.out.display())))?;
+    let _lock = lock_out_dir(&config.out, config.shard)?;
+    remove_stale_temporaries(&config.out, config.shard.is_none());
     prepare_out_dir(&config.out, &config.manifest())?;
     let models = LoadedModels::load(&ModelsRequest {
         runtime: &config.runtime,
@@ -324,24 +334,47 @@ pub fn run_batch(config: &BatchConfig, on_frame: &(dyn Fn(&FrameId, &FrameOutcom
     let shared = Shared { config, models, predict };
 
     let start = Instant::now();
-    let outcomes: Vec<FrameOutcome> = mine
+    // Set by the first frame that finds the disk full: the frames after it are not tried.
+    let disk_full = AtomicBool::new(false);
+    let outcomes: Vec<Option<FrameOutcome>> = mine
         .par_iter()
         .map(|id| {
+            if disk_full.load(Ordering::Relaxed) {
+                return None;
+            }
             let outcome = if config.resume && record_path(&config.out, id).is_file() {
                 FrameOutcome::Skipped
             } else {
                 match run_frame(&shared, id) {
                     Ok((objects, ok)) => FrameOutcome::Done { objects, ok },
+                    Err(PipelineError::StorageFull(_)) => {
+                        disk_full.store(true, Ordering::Relaxed);
+                        return None;
+                    }
                     Err(err) => FrameOutcome::Failed(err.to_string()),
                 }
             };
             on_frame(id, &outcome);
-            outcome
+            Some(outcome)
         })
         .collect();
     let seconds = start.elapsed().as_secs_f64();
+    if disk_full.into_inner() {
+        let written = outcomes.iter().filter(|o| matches!(o, Some(FrameOutcome::Done { .. }))).count();
+        let left = outcomes.iter().filter(|o| o.is_none()).count();
+        return Err(PipelineError::StorageFull(format!(
+            "the disk holding {} is full: stopped after {written} frames of this run were written completely; {left} frames are left \
+             (no record is half-written). Free some space and run the same command with --resume to finish them",
+            config.out.display()
+        )));
+    }
+    let outcomes: Vec<FrameOutcome> = outcomes.into_iter().map(|o| o.expect("every frame ran: the disk was not full")).collect();
+    check_out_dir_unchanged(&config.out, &config.manifest())?;
 
-    let records = gather_results(&config.out, &frames_for_results(&config.spec, &config.frames))?;
+    let records = {
+        let _gathering = lock_file(&config.out.join(".msos-gather.lock"), LockKind::ExclusiveWait)?;
+        gather_results(&config.out, &frames_for_results(&config.spec, &config.frames))?
+    };
     let summary = BatchSummary::new(&mine, &outcomes, seconds, records, config.shard);
     let path = config.out.join(summary.file_name());
     let json = serde_json::to_string_pretty(&summary).map_err(|err| PipelineError::Batch(format!("cannot encode the summary: {err}")))? + "\n";
@@ -355,9 +388,96 @@ fn frames_for_results(spec: &DatasetSpec, limited: &[FrameId]) -> Vec<FrameId> {
     list_frames(spec).unwrap_or_else(|_| limited.to_vec())
 }
 
-/// Creates DIR, checks it is writable, and writes or checks batch.json.
+/// How [`lock_file`] locks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum LockKind {
+    /// Shared with other shared holders; fails at once if an exclusive one holds it.
+    SharedNow,
+    /// Exclusive; fails at once if anyone holds it.
+    ExclusiveNow,
+    /// Exclusive; waits for the holders to let go.
+    ExclusiveWait,
+}
+
+/// Opens (creating) and locks `path` (an advisory `flock`, released when the file is dropped or
+/// the process dies, so a killed run leaves no stale lock).
+fn lock_file(path: &Path, kind: LockKind) -> Result<std::fs::File, PipelineError> {
+    let file = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(path)
+        .map_err(context(format!("the output folder is not writable: cannot create {}", path.display())))?;
+    let locked = match kind {
+        LockKind::SharedNow => file.try_lock_shared(),
+        LockKind::ExclusiveNow => file.try_lock(),
+        LockKind::ExclusiveWait => file.lock().map_err(std::fs::TryLockError::Error),
+    };
+    match locked {
+        Ok(()) => Ok(file),
+        Err(std::fs::TryLockError::WouldBlock) => Err(PipelineError::Batch(format!(
+            "another msos batch is writing into {} (it holds {}); wait for it to finish, or choose another --out",
+            path.parent().unwrap_or(path).display(),
+            path.file_name().unwrap_or_default().to_string_lossy()
+        ))),
+        Err(std::fs::TryLockError::Error(err)) => Err(context(format!("cannot lock {}", path.display()))(err)),
+    }
+}
+
+/// Locks the output folder for this run: a whole-split run takes `.msos-batch.lock`
+/// exclusively; a shard shares it with the other shards and takes its own
+/// `.msos-batch-shard<i>of<n>.lock` exclusively. So shards run side by side, each once, and a
+/// whole-split run runs alone. The returned files hold the locks until dropped.
+fn lock_out_dir(out: &Path, shard: Option<(usize, usize)>) -> Result<Vec<std::fs::File>, PipelineError> {
+    let folder = out.join(".msos-batch.lock");
+    Ok(match shard {
+        None => vec![lock_file(&folder, LockKind::ExclusiveNow)?],
+        Some((i, n)) => vec![lock_file(&folder, LockKind::SharedNow)?, lock_file(&out.join(format!(".msos-batch-shard{i}of{n}.lock")), LockKind::ExclusiveNow)?],
+    })
+}
+
+/// Removes the temporaries ([`crate::io::atomic::temporary_owner`]) that killed runs left in
+/// the output folder (`frames/<scene>/`, `records/<scene>/` and the folder itself). A whole-split
+/// run holds the folder alone and removes them all; a shard removes only those of processes that
+/// are gone (told by `/proc/<pid>`; where there is no `/proc`, none), since other shards may be
+/// writing theirs. Best effort: a temporary that cannot be removed is harmless.
+fn remove_stale_temporaries(out: &Path, alone: bool) {
+    let proc_fs = Path::new("/proc/self").exists();
+    let stale = |pid: u32| alone || (proc_fs && !Path::new("/proc").join(pid.to_string()).exists());
+    let mut folders = vec![out.to_path_buf()];
+    for sub in ["frames", "records"] {
+        folders.extend(std::fs::read_dir(out.join(sub)).into_iter().flatten().flatten().map(|e| e.path()).filter(|p| p.is_dir()));
+    }
+    for folder in folders {
+        for entry in std::fs::read_dir(&folder).into_iter().flatten().flatten() {
+            let name = entry.file_name();
+            if crate::io::atomic::temporary_owner(&name.to_string_lossy()).is_some_and(stale) {
+                // Best effort (see above): the error would change nothing.
+                let _ = std::fs::remove_file(entry.path());
+            }
+        }
+    }
+}
+
+/// After the frames ran: the folder still holds this run's `batch.json` (it was not removed or
+/// replaced under the run, whose records would then be scattered or mixed).
+fn check_out_dir_unchanged(out: &Path, manifest: &Manifest) -> Result<(), PipelineError> {
+    let path = out.join("batch.json");
+    let same = std::fs::read_to_string(&path).ok().and_then(|text| serde_json::from_str::<Manifest>(&text).ok()).is_some_and(|m| m == *manifest);
+    if same {
+        Ok(())
+    } else {
+        Err(PipelineError::Batch(format!(
+            "the output folder {} was removed or changed during the run ({} is gone or different); its records cannot be trusted: \
+             run again into a fresh --out",
+            out.display(),
+            path.display()
+        )))
+    }
+}
+
+/// Checks DIR is writable, and writes or checks batch.json.
 fn prepare_out_dir(out: &Path, manifest: &Manifest) -> Result<(), PipelineError> {
-    std::fs::create_dir_all(out).map_err(context(format!("cannot create the output folder {}", out.display())))?;
     let path = out.join("batch.json");
     let encode = |m: &Manifest| serde_json::to_value(m).map_err(|err| PipelineError::Batch(format!("cannot encode the settings: {err}")));
     if path.is_file() {
@@ -477,11 +597,23 @@ fn run_frame(cx: &Shared<'_>, id: &FrameId) -> Result<(usize, usize), PipelineEr
     let record_file = record_path(&config.out, id);
     files.push((record_file.clone(), line.into_bytes()));
     for dir in files.iter().filter_map(|(p, _)| p.parent()) {
-        std::fs::create_dir_all(dir).map_err(context(format!("cannot create {}", dir.display())))?;
+        std::fs::create_dir_all(dir).map_err(|err| storage_full_or(err, format!("cannot create {}", dir.display())))?;
     }
-    write_all_atomic(&files).map_err(context("writing the frame's outputs (none were written)"))?;
+    write_all_atomic(&files).map_err(|err| match err {
+        crate::io::IoError::Write { path, source } => storage_full_or(source, format!("writing the frame's outputs (none were written): cannot write {}", path.display())),
+        other => context("writing the frame's outputs (none were written)")(other),
+    })?;
     let ok = prediction.objects.iter().filter(|o| o.is_ok()).count();
     Ok((prediction.objects.len(), ok))
+}
+
+/// [`PipelineError::StorageFull`] when `err` says the disk or quota is full, else `what: err`.
+fn storage_full_or(err: std::io::Error, what: String) -> PipelineError {
+    if matches!(err.kind(), std::io::ErrorKind::StorageFull | std::io::ErrorKind::QuotaExceeded) {
+        PipelineError::StorageFull(format!("{what}: {err}"))
+    } else {
+        context(what)(err)
+    }
 }
 
 /// The detections file of a frame in a `--detections DIR`.

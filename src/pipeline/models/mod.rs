@@ -207,6 +207,14 @@ impl OnnxModel {
                     problem: format!("output `{}` has shape {:?}, expected {}", spec.name, array.shape(), describe_shape(spec.shape)),
                 });
             }
+            // A NaN or an infinity is never a prediction: the model is broken (or was given
+            // input it cannot handle), and nothing downstream may treat it as a value.
+            if let Some(bad) = array.iter().find(|v| !v.is_finite()) {
+                return Err(PipelineError::Contract {
+                    path: self.path.clone(),
+                    problem: format!("output `{}` holds a non-finite value ({bad}): the model is broken", spec.name),
+                });
+            }
             results.push(array);
         }
         Ok(results)

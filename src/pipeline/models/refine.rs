@@ -85,7 +85,7 @@ impl RefineModel {
 
     /// The refined mesh (same triangles, moved vertices) of a cubified mesh in the normalised
     /// view frame, for its `[4, P, P]` crop and crop projection. Fails on a wrong-sized crop, an
-    /// empty mesh, or non-finite network output.
+    /// empty mesh, or non-finite network output (refused by [`OnnxModel::run`]).
     pub fn refine(&self, crop: &[f32], mesh_in_view: &TriMesh, projection: &CropProjection) -> Result<TriMesh, PipelineError> {
         let invalid = |problem: String| PipelineError::InvalidInput { model: "refine".to_owned(), problem };
         let p = self.crop_size;
@@ -106,9 +106,6 @@ impl RefineModel {
         let output = output.as_standard_layout();
         let broken = |problem: String| PipelineError::Contract { path: self.model.path().to_path_buf(), problem };
         let flat = output.as_slice().filter(|f| f.len() == 3 * v).ok_or_else(|| broken(format!("verts_refined has shape {:?} for {v} vertices", output.shape())))?;
-        if let Some(bad) = flat.iter().find(|x| !x.is_finite()) {
-            return Err(PipelineError::Predict(format!("the refinement network gave a non-finite vertex coordinate ({bad})")));
-        }
         let positions = flat.chunks_exact(3).map(|c| nalgebra::Point3::new(f64::from(c[0]), f64::from(c[1]), f64::from(c[2]))).collect();
         TriMesh::new(positions, mesh_in_view.triangles().to_vec()).map_err(|err| PipelineError::Predict(format!("refined mesh: {err}")))
     }

@@ -161,13 +161,12 @@ pub fn lift_mesh(
         let mut accepted = None;
         while t > 1e-4 {
             let candidate = params + step * t;
-            if candidate.z > 0.0 {
-                if let Some(b) = bounds(&candidate) {
-                    if cost(&rows(&candidate, &b)) <= before {
-                        accepted = Some((candidate, b));
-                        break;
-                    }
-                }
+            if candidate.z > 0.0
+                && let Some(b) = bounds(&candidate)
+                && cost(&rows(&candidate, &b)) <= before
+            {
+                accepted = Some((candidate, b));
+                break;
             }
             t *= 0.5;
         }

@@ -474,10 +474,10 @@ pub fn predict_image(
         if let Some(bad) = msos.iter().find(|o| o.voxel_logits.len() != v.pow(3)) {
             return Err(invalid(format!("the MSOS network returned {} voxel logits, a {v}³ grid has {}", bad.voxel_logits.len(), v.pow(3))));
         }
-        if modes.nocs == NocsSource::Model {
-            if let Some(bad) = nocs.iter().find(|n| n.len() != 3 * p * p) {
-                return Err(invalid(format!("the NOCS network returned {} values, a [3, {p}, {p}] map has {}", bad.len(), 3 * p * p)));
-            }
+        if modes.nocs == NocsSource::Model
+            && let Some(bad) = nocs.iter().find(|n| n.len() != 3 * p * p)
+        {
+            return Err(invalid(format!("the NOCS network returned {} values, a [3, {p}, {p}] map has {}", bad.len(), 3 * p * p)));
         }
 
         let start = Instant::now();

@@ -227,15 +227,15 @@ impl<'a> PredictModes<'a> {
         let wrong = |what: &str, got: ImageSize| {
             PipelineError::Predict(format!("the {what} is {}x{} but the image is {}x{}", got.width, got.height, size.width, size.height))
         };
-        if let DepthSource::Observed(map) = self.depth {
-            if map.size() != size {
-                return Err(wrong("observed depth map", map.size()));
-            }
+        if let DepthSource::Observed(map) = self.depth
+            && map.size() != size
+        {
+            return Err(wrong("observed depth map", map.size()));
         }
-        if let NocsSource::Gt(map) = self.nocs {
-            if map.size() != size {
-                return Err(wrong("GT NOCS map", map.size()));
-            }
+        if let NocsSource::Gt(map) = self.nocs
+            && map.size() != size
+        {
+            return Err(wrong("GT NOCS map", map.size()));
         }
         Ok(())
     }

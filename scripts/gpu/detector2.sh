@@ -22,13 +22,10 @@ init=${INIT:-}
 work=${WORK:-/tmp/msos_gpu}
 msos=target/release/msos
 python=${PYTHON:-python3}
-mkdir -p "$out" "$work"
-[[ -x $msos ]] || { echo "detector2.sh: no $msos (build it here and carry it)" >&2; exit 1; }
-[[ -d work/photos ]] || { echo "detector2.sh: no work/photos (carry the photo bank)" >&2; exit 1; }
-# What the training needs from Python; say what is missing before spending minutes on data.
-$python -c "import torch, numpy, safetensors, PIL; print('torch', torch.__version__, 'cuda', torch.cuda.is_available())" \
-  || { echo "detector2.sh: the Python above lacks a package train.py needs" >&2; exit 1; }
-start=$(date +%s)
+script=detector2.sh
+modules="torch, numpy, safetensors, PIL"
+# shellcheck source=scripts/gpu/common.sh
+source scripts/gpu/common.sh
 [[ -f $work/train/synth.json ]] || $msos synth --out "$work/train" --split train --scenes "$scenes" --frames-per-scene 4 --seed 11 \
   --photos work/photos --focal-px 400:1600
 [[ -f $work/shards/meta.json ]] || $msos crops "$work/train" --split train --out "$work/shards" --no-instances

@@ -55,7 +55,12 @@ use crate::pipeline::runtime::RuntimeConfig;
 ///   summary.json              counts, failed frames with the reason, time and images/s
 ///                             (summary_shard<i>of<n>.json with --shard)
 /// Every file is written atomically. A frame that cannot be read or run is logged, counted
-/// and left out; the others go on.
+/// and left out; the others go on. A full disk stops the run (no record is half-written): free
+/// space and rerun the same command with --resume.
+///
+/// Runs into one DIR at once: shards (--shard i/n) run side by side, each shard once (a Slurm
+/// array); a run without --shard runs alone. Another run is refused with an error naming the
+/// lock it found; locks go with their process, so a killed run leaves none.
 ///
 /// Exit codes: 0 every frame done, 3 some frames failed (see summary.json), 1 error, 2 usage.
 ///

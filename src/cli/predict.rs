@@ -9,11 +9,11 @@ use std::time::Instant;
 use anyhow::{bail, Context};
 
 use super::ExitCode;
-use crate::geometry::{ImageSize, Intrinsics};
+use crate::geometry::ImageSize;
 use crate::io::atomic::write_all_atomic;
 use crate::io::detections::{CategoryIds, DetectionOptions, DetectionsRead};
-use crate::io::intrinsics::resolve_intrinsics;
-use crate::io::photo::read_photo;
+use crate::io::intrinsics::{photo_intrinsics, IntrinsicsRequest};
+use crate::io::photo::{read_photo_file, Photo};
 use crate::io::sparse_depth::{read_sparse_depth, SparseDepth, SparseDepthPoint};
 use crate::pipeline::detector::{read_file_detections, Detection, DetectorConfig};
 use crate::pipeline::models::default_models_dir;
@@ -51,6 +51,17 @@ use crate::pipeline::runtime::RuntimeConfig;
 ///                     camera green, can red, laptop purple, mug pink; failed: grey 2D box)
 /// The files are written all together or not at all. A failed object is reported as failed,
 /// never given a made-up pose.
+///
+/// Intrinsics: the metric scale (sizes, depths) follows the focal length, so msos must know it.
+///   --intrinsics K.json   {"fx", "fy", "cx", "cy"[, "width", "height"]} or {"K": 3x3}
+///   --intrinsics camera   CAMERA25's (640x480); `real`: REAL275's (640x480)
+///   --intrinsics exif     from the photo's EXIF (FocalLengthIn35mmFilm, or FocalLength with
+///                         FocalPlaneXResolution), principal point at the centre
+///   --fov DEG             a horizontal field of view, principal point at the centre
+///   neither               EXIF when the photo has a focal length; else a guess, a 26 mm
+///                         full-frame equivalent (a phone's main camera, ~67° across at 4:3),
+///                         with a warning on stderr and in STEM.json (intrinsics_source)
+/// The photo's EXIF orientation is applied first (a portrait phone photo is read portrait).
 ///
 /// Detections (--detections FILE), in one of three formats, told apart by the file:
 ///   msos's own, mask paths relative to FILE:
@@ -115,9 +126,15 @@ pub struct PredictArgs {
     #[arg(value_name = "IMAGE")]
     pub image: PathBuf,
     /// Camera intrinsics: a K.json file ({"fx", "fy", "cx", "cy"[, "width", "height"]} or
-    /// {"K": 3x3}) or a preset: `camera` (CAMERA25) or `real` (REAL275).
-    #[arg(long, value_name = "K.json|camera|real")]
-    pub intrinsics: String,
+    /// {"K": 3x3}), a preset (`camera`: CAMERA25, `real`: REAL275), or `exif` (the photo's
+    /// EXIF focal length). Without it (and --fov): EXIF if the photo has it, else a guess (26 mm
+    /// full-frame equivalent) with a warning.
+    #[arg(long, value_name = "K.json|camera|real|exif")]
+    pub intrinsics: Option<String>,
+    /// The horizontal field of view in degrees, instead of --intrinsics (principal point at the
+    /// image centre).
+    #[arg(long, value_name = "DEG", conflicts_with = "intrinsics")]
+    pub fov: Option<f64>,
     /// Output folder (created if missing).
     #[arg(long, value_name = "DIR", default_value = ".")]
     pub out: PathBuf,
@@ -245,12 +262,22 @@ fn ms_since(start: Instant) -> f64 {
 
 pub fn run(args: PredictArgs) -> anyhow::Result<ExitCode> {
     let total = Instant::now();
-    let photo = read_photo(&args.image).context("reading the image")?;
+    let Photo { rgb: photo, exif, .. } = read_photo_file(&args.image).context("reading the image")?;
     let size = ImageSize::new(photo.width(), photo.height());
-    let intrinsics = bind_intrinsics(&args.intrinsics, size)?;
+    let request = match (&args.intrinsics, args.fov) {
+        (Some(spec), _) if spec == "exif" => IntrinsicsRequest::Exif,
+        (Some(spec), _) => IntrinsicsRequest::Spec(spec.clone()),
+        (None, Some(fov)) => IntrinsicsRequest::FovDeg(fov),
+        (None, None) => IntrinsicsRequest::Default,
+    };
+    let camera = photo_intrinsics(&request, size, exif.as_ref()).context("choosing the intrinsics")?;
+    if let Some(warning) = &camera.warning {
+        eprintln!("warning: {}: {warning}", args.image.display());
+    }
+    let intrinsics = camera.intrinsics;
     let mut input_files = vec![args.image.clone()];
-    if Intrinsics::preset(&args.intrinsics).is_none() {
-        input_files.push(PathBuf::from(&args.intrinsics));
+    if camera.source == "file" {
+        input_files.push(PathBuf::from(&camera.detail));
     }
     input_files.extend(args.detections.iter().chain(&args.sparse_depth).chain(&args.observed_depth).chain(&args.gt_nocs).cloned());
     let (depth_map, nocs_map) = read_mode_maps(args.depth, args.observed_depth.as_deref(), args.nocs, args.gt_nocs.as_deref(), size)?;
@@ -319,6 +346,8 @@ pub fn run(args: PredictArgs) -> anyhow::Result<ExitCode> {
 
     let info = RunInfo {
         image: args.image.display().to_string(),
+        intrinsics_source: camera.source.to_owned(),
+        warnings: camera.warning.iter().cloned().collect(),
         detections: detections_source,
         sparse_depth: args.sparse_depth.as_ref().map(|p| p.display().to_string()),
         observed_depth: args.observed_depth.as_ref().map(|p| p.display().to_string()),
@@ -333,17 +362,6 @@ pub fn run(args: PredictArgs) -> anyhow::Result<ExitCode> {
 
     print_summary(&args.image, &prediction, &files);
     Ok(if prediction.objects.iter().all(|o| o.is_ok()) { ExitCode::Success } else { ExitCode::PartialFailure })
-}
-
-/// The intrinsics of `--intrinsics`, bound to the image size (an error if they name another).
-fn bind_intrinsics(spec: &str, size: ImageSize) -> anyhow::Result<Intrinsics> {
-    let intrinsics = resolve_intrinsics(spec).context("reading the intrinsics")?;
-    if let Some(k) = intrinsics.size()
-        && k != size
-    {
-        bail!("--intrinsics {spec} is for {}x{} images, but the image is {}x{}", k.width, k.height, size.width, size.height);
-    }
-    intrinsics.with_size(size).with_context(|| format!("--intrinsics {spec}, for the {}x{} image", size.width, size.height))
 }
 
 /// The detections of a file as the pipeline takes them, and what the reader found.

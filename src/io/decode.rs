@@ -9,7 +9,7 @@
 use std::io::Cursor;
 use std::path::Path;
 
-use image::{DynamicImage, ImageFormat, ImageReader, Limits};
+use image::{DynamicImage, ImageDecoder, ImageFormat, ImageReader, Limits};
 
 use super::IoError;
 
@@ -31,22 +31,40 @@ pub fn image_limits() -> Limits {
 /// Decodes `bytes` (the content of `path`) as `format` within [`image_limits`]; errors name the
 /// file and say whether it was empty, over the limits or not decodable.
 pub fn decode_image(bytes: &[u8], format: ImageFormat, path: &Path) -> Result<DynamicImage, IoError> {
+    decode_image_with_exif(bytes, format, path).map(|(image, _)| image)
+}
+
+/// [`decode_image`], and the file's raw EXIF block when it has one (TIFF structure; an
+/// unreadable block is `None`, not an error: the pixels are what was asked for).
+pub fn decode_image_with_exif(bytes: &[u8], format: ImageFormat, path: &Path) -> Result<(DynamicImage, Option<Vec<u8>>), IoError> {
     let invalid = |message: String| IoError::Invalid { path: path.to_path_buf(), message };
     if bytes.is_empty() {
         return Err(invalid("the file is empty (0 bytes)".to_owned()));
     }
-    let mut reader = ImageReader::with_format(Cursor::new(bytes), format);
-    reader.limits(image_limits());
     let name = match format {
         ImageFormat::Png => "PNG",
         ImageFormat::Jpeg => "JPEG",
         _ => "image",
     };
-    reader.decode().map_err(|err| match err {
-        image::ImageError::Limits(limit) => invalid(format!(
-            "the {name} is too large to decode ({limit}); msos decodes images of at most {MAX_IMAGE_SIDE} px a side and {} MiB of pixels",
+    let too_large = |detail: String| {
+        invalid(format!(
+            "the {name} is too large to decode ({detail}); msos decodes images of at most {MAX_IMAGE_SIDE} px a side and {} MiB of pixels",
             MAX_IMAGE_BYTES >> 20
-        )),
+        ))
+    };
+    let error = |err: image::ImageError| match err {
+        image::ImageError::Limits(limit) => too_large(limit.to_string()),
         other => invalid(format!("not a readable {name}: {other}")),
-    })
+    };
+    let mut reader = ImageReader::with_format(Cursor::new(bytes), format);
+    reader.limits(image_limits());
+    // The header is read here, and the side limits checked against it.
+    let mut decoder = reader.into_decoder().map_err(error)?;
+    let (width, height) = decoder.dimensions();
+    if decoder.total_bytes() > MAX_IMAGE_BYTES {
+        return Err(too_large(format!("{width}x{height} px would take {} MiB", decoder.total_bytes() >> 20)));
+    }
+    let exif = decoder.exif_metadata().ok().flatten();
+    let image = DynamicImage::from_decoder(decoder).map_err(error)?;
+    Ok((image, exif))
 }

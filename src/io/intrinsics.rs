@@ -15,13 +15,115 @@
 //! once, or an unknown key (a `"distortion"` entry, say, must not be silently ignored: msos
 //! models no distortion). [`write_intrinsics_json`] writes the first form, which reads back to
 //! the same [`Intrinsics`].
+//!
+//! For a photo ([`photo_intrinsics`]), the intrinsics come from, in this order of choice: a
+//! `K.json` or preset; the photo's EXIF (`--intrinsics exif`, [`super::exif`]); a horizontal
+//! field of view (`--fov DEG`); and when nothing is given, the EXIF focal length if the photo has
+//! one, else a guess: a 26 mm full-frame-equivalent focal length ([`GUESSED_FOCAL_35MM`]), the
+//! main camera of most phones (≈ 0.75·max(W, H) at 4:3, a 67° horizontal field of view). Photos
+//! without EXIF are mostly phone photos whose EXIF a messenger or a web upload stripped. Metric
+//! sizes and depths scale with the focal length, so a guess always comes with a warning. EXIF,
+//! the field of view and the guess put the principal point at the image centre.
 
 use std::path::Path;
 
 use serde_json::{Map, Value};
 
+use super::exif::ExifCamera;
 use super::IoError;
 use crate::geometry::{ImageSize, Intrinsics};
+
+/// The focal length of the guess, mm full-frame equivalent (see the module docs).
+pub const GUESSED_FOCAL_35MM: f64 = 26.0;
+
+/// How the user asked for a photo's intrinsics.
+#[derive(Debug, Clone, PartialEq)]
+pub enum IntrinsicsRequest {
+    /// `--intrinsics SPEC`: a preset name or a `K.json` path ([`resolve_intrinsics`]).
+    Spec(String),
+    /// `--intrinsics exif`: the photo's EXIF, or an error.
+    Exif,
+    /// `--fov DEG`: the horizontal field of view, degrees.
+    FovDeg(f64),
+    /// Nothing given: EXIF when the photo has a focal length, else the guess (with a warning).
+    Default,
+}
+
+/// A photo's intrinsics, where they came from, and the warning to show when they are a guess.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PhotoIntrinsics {
+    /// Bound to the photo's size.
+    pub intrinsics: Intrinsics,
+    /// `"file"`, `"preset"`, `"exif"`, `"fov"` or `"guessed"` (recorded in the prediction JSON).
+    pub source: &'static str,
+    /// What the intrinsics were made from, for the user (`"EXIF FocalLengthIn35mmFilm"`).
+    pub detail: String,
+    /// Set when the intrinsics are a guess: print it, and record it.
+    pub warning: Option<String>,
+}
+
+/// The intrinsics of a `width × height` photo with EXIF facts `exif` (see the module docs).
+pub fn photo_intrinsics(request: &IntrinsicsRequest, size: ImageSize, exif: Option<&ExifCamera>) -> Result<PhotoIntrinsics, IoError> {
+    let centred = |f: f64| {
+        Intrinsics::new(f, f, (f64::from(size.width) - 1.0) / 2.0, (f64::from(size.height) - 1.0) / 2.0, Some(size))
+            .map_err(|err| IoError::Invalid { path: "--intrinsics".into(), message: err.to_string() })
+    };
+    let from_exif = || exif.and_then(|e| e.focal_px(size.width, size.height));
+    match request {
+        IntrinsicsRequest::Spec(spec) => {
+            let intrinsics = resolve_intrinsics(spec)?;
+            if let Some(k) = intrinsics.size()
+                && k != size
+            {
+                return Err(IoError::Invalid {
+                    path: spec.into(),
+                    message: format!("these intrinsics are for {}x{} images, but the image is {}x{}", k.width, k.height, size.width, size.height),
+                });
+            }
+            let intrinsics = intrinsics
+                .with_size(size)
+                .map_err(|err| IoError::Invalid { path: spec.into(), message: format!("for the {}x{} image: {err}", size.width, size.height) })?;
+            let source = if Intrinsics::preset(spec).is_some() { "preset" } else { "file" };
+            Ok(PhotoIntrinsics { intrinsics, source, detail: spec.clone(), warning: None })
+        }
+        IntrinsicsRequest::Exif => {
+            let (f, tags) = from_exif().ok_or_else(|| IoError::Invalid {
+                path: "--intrinsics exif".into(),
+                message: if exif.is_some() {
+                    "the photo's EXIF has neither FocalLengthIn35mmFilm nor FocalLength with FocalPlaneXResolution; give --intrinsics K.json or --fov DEG".to_owned()
+                } else {
+                    "the photo has no EXIF; give --intrinsics K.json or --fov DEG".to_owned()
+                },
+            })?;
+            Ok(PhotoIntrinsics { intrinsics: centred(f)?, source: "exif", detail: tags.describe().to_owned(), warning: None })
+        }
+        IntrinsicsRequest::FovDeg(fov) => {
+            if !(fov.is_finite() && *fov > 0.0 && *fov < 180.0) {
+                return Err(IoError::Invalid { path: "--fov".into(), message: format!("{fov}° is not a horizontal field of view (0 < DEG < 180)") });
+            }
+            let f = f64::from(size.width) / 2.0 / (fov.to_radians() / 2.0).tan();
+            Ok(PhotoIntrinsics { intrinsics: centred(f)?, source: "fov", detail: format!("a {fov}° horizontal field of view"), warning: None })
+        }
+        IntrinsicsRequest::Default => match from_exif() {
+            Some((f, tags)) => Ok(PhotoIntrinsics { intrinsics: centred(f)?, source: "exif", detail: tags.describe().to_owned(), warning: None }),
+            None => {
+                let guess = ExifCamera { focal_35mm: Some(GUESSED_FOCAL_35MM), ..ExifCamera::default() };
+                let (f, _) = guess.focal_px(size.width, size.height).expect("a 35 mm equivalent always gives a focal length");
+                let fov = 2.0 * (f64::from(size.width) / 2.0 / f).atan().to_degrees();
+                Ok(PhotoIntrinsics {
+                    intrinsics: centred(f)?,
+                    source: "guessed",
+                    detail: format!("a {GUESSED_FOCAL_35MM} mm full-frame-equivalent guess"),
+                    warning: Some(format!(
+                        "no intrinsics given and the photo has no EXIF focal length: guessed f = {f:.1} px (a {GUESSED_FOCAL_35MM} mm \
+                         full-frame equivalent, a phone's main camera: {fov:.0}° across); metric sizes and depths scale with f, so give \
+                         --intrinsics K.json or --fov DEG"
+                    )),
+                })
+            }
+        },
+    }
+}
 
 const NAMED_KEYS: [&str; 4] = ["fx", "fy", "cx", "cy"];
 const SIZE_KEYS: [&str; 2] = ["width", "height"];

@@ -9,6 +9,7 @@ pub mod coco;
 pub mod decode;
 pub mod detections;
 pub mod error;
+pub mod exif;
 pub mod glb;
 pub mod shards;
 pub mod sparse_depth;

@@ -1,4 +1,6 @@
-//! The input photo of `msos predict`: a PNG or JPEG file read as 8-bit RGB.
+//! The input photo of `msos predict` and `msos detect`: a PNG or JPEG file read as upright 8-bit
+//! RGB (its EXIF orientation applied), with what its EXIF says about the camera
+//! ([`super::exif`]).
 //!
 //! The format is told by the file's content, not its name. Decoding is bounded
 //! ([`super::decode`]: a decompression bomb or a huge declared size is refused from its header).
@@ -7,12 +9,25 @@
 
 use std::path::Path;
 
+use image::metadata::Orientation;
 use image::{DynamicImage, RgbImage};
 
+use super::exif::ExifCamera;
 use super::IoError;
 
-/// Reads a PNG or JPEG photo as RGB; errors name the file.
-pub fn read_photo(path: &Path) -> Result<RgbImage, IoError> {
+/// A photo as msos reads it: upright RGB pixels and what its EXIF says about the camera.
+#[derive(Debug, Clone)]
+pub struct Photo {
+    /// Upright: the EXIF orientation is applied (a phone photo taken in portrait is portrait).
+    pub rgb: RgbImage,
+    /// The EXIF orientation tag that was applied (1 = none, or no tag).
+    pub orientation: u8,
+    /// The EXIF camera facts, when the file has a readable EXIF block.
+    pub exif: Option<ExifCamera>,
+}
+
+/// Reads a PNG or JPEG photo as upright RGB with its EXIF camera facts; errors name the file.
+pub fn read_photo_file(path: &Path) -> Result<Photo, IoError> {
     let bytes = std::fs::read(path).map_err(|source| IoError::Read { path: path.to_path_buf(), source })?;
     let invalid = |message: String| IoError::Invalid { path: path.to_path_buf(), message };
     if bytes.is_empty() {
@@ -22,19 +37,27 @@ pub fn read_photo(path: &Path) -> Result<RgbImage, IoError> {
     if !matches!(format, image::ImageFormat::Png | image::ImageFormat::Jpeg) {
         return Err(invalid(format!("{format:?} images are not supported (PNG or JPEG)")));
     }
-    let image = super::decode::decode_image(&bytes, format, path)?;
-    match image {
-        DynamicImage::ImageRgb8(rgb) => Ok(rgb),
+    let (mut image, raw_exif) = super::decode::decode_image_with_exif(&bytes, format, path)?;
+    let orientation = raw_exif.as_deref().and_then(Orientation::from_exif_chunk).unwrap_or(Orientation::NoTransforms);
+    image.apply_orientation(orientation);
+    let rgb = match image {
+        DynamicImage::ImageRgb8(rgb) => rgb,
         DynamicImage::ImageRgba8(_)
         | DynamicImage::ImageLuma8(_)
         | DynamicImage::ImageLumaA8(_)
         | DynamicImage::ImageRgb16(_)
-        | DynamicImage::ImageRgba16(_) => Ok(image.to_rgb8()),
+        | DynamicImage::ImageRgba16(_) => image.to_rgb8(),
         DynamicImage::ImageLuma16(_) | DynamicImage::ImageLumaA16(_) => {
-            Err(invalid("a 16-bit grey image: a depth map? A colour (or 8-bit grey) photo is expected".to_owned()))
+            return Err(invalid("a 16-bit grey image: a depth map? A colour (or 8-bit grey) photo is expected".to_owned()));
         }
-        other => Err(invalid(format!("unsupported pixel type {:?} (8- or 16-bit colour, or 8-bit grey expected)", other.color()))),
-    }
+        other => return Err(invalid(format!("unsupported pixel type {:?} (8- or 16-bit colour, or 8-bit grey expected)", other.color()))),
+    };
+    Ok(Photo { rgb, orientation: orientation.to_exif(), exif: raw_exif.as_deref().and_then(|raw| ExifCamera::parse(raw).ok()) })
+}
+
+/// Reads a PNG or JPEG photo as upright RGB ([`read_photo_file`] without the EXIF facts).
+pub fn read_photo(path: &Path) -> Result<RgbImage, IoError> {
+    read_photo_file(path).map(|photo| photo.rgb)
 }
 
 #[cfg(test)]

@@ -48,6 +48,13 @@ pub struct PredictionFile {
     /// `[width, height]`.
     pub image_size: [u32; 2],
     pub intrinsics: IntrinsicsRecord,
+    /// `"file"`, `"preset"`, `"exif"`, `"fov"`, `"guessed"` (a warning says so) or `"dataset"`
+    /// (files written before the field existed: given, `"file"`).
+    #[serde(default = "default_intrinsics_source")]
+    pub intrinsics_source: String,
+    /// What the user must know about these outputs, e.g. that the focal length was guessed.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<String>,
     pub detections: String,
     pub sparse_depth: Option<String>,
     /// `"rendered"` or `"observed"` (files written before the field existed: rendered).
@@ -66,6 +73,10 @@ pub struct PredictionFile {
     pub outputs: OutputsRecord,
     pub timings_ms: BTreeMap<String, f64>,
     pub objects: Vec<ObjectRecord>,
+}
+
+fn default_intrinsics_source() -> String {
+    "file".to_owned()
 }
 
 fn default_depth_source() -> String {
@@ -212,6 +223,8 @@ mod tests {
             image: "color.png".into(),
             image_size: [640, 480],
             intrinsics: IntrinsicsRecord { fx: 577.5, fy: 577.5, cx: 319.5, cy: 239.5 },
+            intrinsics_source: "guessed".into(),
+            warnings: vec!["a guessed focal length".into()],
             detections: "detector".into(),
             sparse_depth: None,
             depth_source: "observed".into(),

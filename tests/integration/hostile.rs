@@ -393,7 +393,7 @@ fn hostile_results_files_are_refused_by_eval_with_the_line_named() {
 fn the_matrix_names_real_tests() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let readme = std::fs::read_to_string(root.join("tests/README.md")).unwrap();
-    let rows = readme.lines().filter(|l| l.strip_prefix("| ").and_then(|r| r.split(' ').next()).is_some_and(|n| n.parse::<u32>().is_ok())).count();
+    let rows = readme.lines().filter(|l| l.strip_prefix("| ").and_then(|r| r.split(' ').next()).is_some_and(|n| n.starts_with(|c: char| c.is_ascii_digit()))).count();
     assert!(rows >= 40, "{rows} cases in the matrix");
     let mut named = 0;
     for token in readme.split('`').skip(1).step_by(2) {

@@ -15,6 +15,7 @@ mod meshes;
 mod models;
 mod modes;
 mod eval;
+mod exif;
 mod predict;
 mod predict_cli;
 mod predict_inputs;

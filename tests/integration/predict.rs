@@ -325,7 +325,7 @@ fn whole_image_with_exact_networks_gives_the_poses_and_readable_outputs() {
     // The output files: JSON that parses back, .glb that the gltf crate loads, image sizes.
     let dir = tempfile::tempdir().unwrap();
     let names = OutputNames { stem: "scene".into() };
-    let info = RunInfo { image: "scene.png".into(), detections: "test".into(), sparse_depth: None, observed_depth: None, gt_nocs: None, seed: 3, timings_ms: Default::default() };
+    let info = RunInfo { image: "scene.png".into(), intrinsics_source: "file".into(), warnings: Vec::new(), detections: "test".into(), sparse_depth: None, observed_depth: None, gt_nocs: None, seed: 3, timings_ms: Default::default() };
     let masks: Vec<&[bool]> = detections.iter().map(|d| d.mask.as_slice()).collect();
     let files = output_files(&prediction, &photo, &masks, &names, dir.path(), &info, &config.raster).unwrap();
     msos::io::atomic::write_all_atomic(&files).unwrap();

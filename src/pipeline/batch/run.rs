@@ -576,6 +576,8 @@ fn run_frame(cx: &Shared<'_>, id: &FrameId) -> Result<(usize, usize), PipelineEr
     let names = OutputNames { stem: id.frame.clone() };
     let info = RunInfo {
         image: paths.color.display().to_string(),
+        intrinsics_source: "dataset".to_owned(),
+        warnings: Vec::new(),
         detections: source,
         sparse_depth: config.rgb_od.then(|| depth_path.as_ref().map(|p| p.display().to_string())).flatten(),
         observed_depth: config.observed_depth.then(|| depth_path.as_ref().map(|p| p.display().to_string())).flatten(),

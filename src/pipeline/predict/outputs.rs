@@ -42,6 +42,11 @@ pub fn category_color(category: Category) -> [u8; 3] {
 pub struct RunInfo {
     /// The image path as given.
     pub image: String,
+    /// Where the intrinsics came from ([`crate::io::intrinsics::PhotoIntrinsics::source`], or
+    /// `"dataset"` in a batch run).
+    pub intrinsics_source: String,
+    /// What the user must know about this run's outputs (a guessed focal length).
+    pub warnings: Vec<String>,
     /// `"detector"` or the detections file.
     pub detections: String,
     pub sparse_depth: Option<String>,
@@ -92,6 +97,8 @@ pub fn prediction_record(prediction: &ImagePrediction, names: &OutputNames, info
         image: info.image.clone(),
         image_size: [prediction.size.width, prediction.size.height],
         intrinsics: IntrinsicsRecord { fx: k.fx(), fy: k.fy(), cx: k.cx(), cy: k.cy() },
+        intrinsics_source: info.intrinsics_source.clone(),
+        warnings: info.warnings.clone(),
         detections: info.detections.clone(),
         sparse_depth: info.sparse_depth.clone(),
         depth_source: prediction.depth_mode.name().to_owned(),

@@ -117,7 +117,7 @@ c = json.load(open(out / "check_models_v1_camera.json"))
 spread = lambda s: f"median **{s['median']:.3f}**, p90 {s['p90']:.3f}"
 print(f"\ncheck-models, v1 set with CAMERA25 intrinsics ({c['frames']} frames, {c['gt_instances']} GT instances)\n")
 print("| metric | value | first target (issue) |\n|---|---|---|")
-print(f"| depth Z relative error, {c['depth_rel_error']['count']} crops | {spread(c['depth_rel_error'])} | median ≤ 0.10 |")
+print(f"| depth Z relative error, {c['depth_rel_error']['count']} crops | {spread(c['depth_rel_error'])} | median ≤ 0.10{' — **not met**' if c['depth_rel_error']['median'] > 0.10 else ''} |")
 print(f"| radius R relative error (`R = r_norm·Z`) | {spread(c['radius_rel_error'])} | median ≤ 0.10{' — **not met**' if c['radius_rel_error']['median'] > 0.10 else ''} |")
 print(f"| radius R relative error after the lifting's box fit (what `msos predict` uses) | {spread(c['lifted_radius_rel_error']).replace('**', '')} | — |")
 print(f"| voxel IoU (mean) | {c['voxel_iou_mean']:.3f} | — |")

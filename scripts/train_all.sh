@@ -24,14 +24,29 @@ msos=target/release/msos
 $msos synth --out "$work/synth_train" --split train --scenes "$scenes" --frames-per-scene "$frames" --seed $train_seed --style v1
 $msos synth --out "$work/synth_val" --split val --scenes "$val_scenes" --frames-per-scene 4 --seed $val_seed --style v1
 $msos crops "$work/synth_train" --split train --out "$work/crops" --size 96 --detector v1
-# A second, more varied training set (4x the scenes) for the MSOS fine-tune.
+# A second, more varied v1 set (4x the scenes of the first), half of the MSOS and NOCS crops.
 $msos synth --out "$work/synth_train2" --split train --scenes 960 --frames-per-scene 2 --seed 2 --style v1
-$msos crops "$work/synth_train2" --split train --out "$work/crops2" --size 96
 
-# The shipped msos and nocs models were trained side by side with one thread each (2 cores);
-# a 2-thread process next to anything else slows down many times over (docs/architecture.md §6).
-$py scripts/train.py --model msos --data "$work/crops" --out "$work/runs/msos" --epochs 10 --threads 1 &
-$py scripts/train.py --model nocs --data "$work/crops" --out "$work/runs/nocs" --epochs 8 --threads 1 &
+# The photo bank: real photographs as textures for synth v2 (and negatives for detector/2).
+bash scripts/photo_bank/build.sh "$work/photos"
+
+# The shipped msos and nocs models: from scratch on the crops of two sets side by side (one
+# folder of both sets' shards): synth v2 with photographs and per-frame focal lengths (seed 12),
+# and the v1 set of seed 2. Trained side by side with one thread each (2 cores); a 2-thread
+# process next to anything else slows down many times over (docs/architecture.md §6).
+$msos synth --out "$work/t12/v2" --split train --scenes 1500 --frames-per-scene 2 --seed 12 \
+  --photos "$work/photos" --focal-px 400:1600
+$msos crops "$work/t12/v2" --split train --out "$work/t12/crops_v2" --size 96 --detector none
+$msos crops "$work/synth_train2" --split train --out "$work/t12/crops_v1" --size 96 --detector none
+mkdir -p "$work/t12/crops_mix"
+for set in v1 v2; do
+  for f in "$work/t12/crops_$set"/crops_*.safetensors; do
+    ln -sf "$(realpath "$f")" "$work/t12/crops_mix/crops_${set}_$(basename "$f" | sed 's/^crops_//')"
+  done
+done
+cp "$work/t12/crops_v2/meta.json" "$work/t12/crops_mix/meta.json"
+$py scripts/train.py --model msos --data "$work/t12/crops_mix" --out "$work/runs/msos_mix" --epochs 6 --lr 2e-3 --threads 1 &
+$py scripts/train.py --model nocs --data "$work/t12/crops_mix" --out "$work/runs/nocs_mix" --epochs 6 --lr 2e-3 --threads 1 &
 wait
 # The detector: 10 epochs, then 8 more from those weights with a fresh schedule at lr 1e-3, then
 # 12 more at lr 5e-4 (each stage was run after looking at the previous one's validation figures).
@@ -47,7 +62,6 @@ $py scripts/train.py --model detector --data "$work/crops" --out "$work/runs/det
 # 4 epochs of a 9-epoch schedule at lr 2e-3 with the cross-entropy over all cells only; then
 # 1 epoch of a 5-epoch schedule at lr 1e-3 with the object cells' cross-entropy added
 # (weight 1); then 8 epochs at lr 1e-3 with weight 2.
-bash scripts/photo_bank/build.sh "$work/photos"
 $msos synth --out "$work/det2/train" --split train --scenes 1200 --frames-per-scene 4 --seed 11 \
   --photos "$work/photos" --focal-px 400:1600
 $msos crops "$work/det2/train" --split train --out "$work/det2/train_shards" --no-instances
@@ -59,15 +73,12 @@ $py scripts/train.py "${det2[@]}" --out "$work/runs/detector2_s2a" --epochs 5 --
 $py scripts/train.py "${det2[@]}" --out "$work/runs/detector2_s3" --epochs 8 --lr 1e-3 --object-class-weight 2 \
   --init "$work/runs/detector2_s2a/last.pt"
 
-# MSOS, second stage: 6 epochs on the varied set from the first stage's weights.
-$py scripts/train.py --model msos --data "$work/crops2" --out "$work/runs/msos_div" --epochs 6 --lr 5e-4 --threads 1 \
-  --init "$work/runs/msos/last.pt"
 # The graph-conv refinement: 2 epochs, batch 16, lr 1e-3, 1 thread (~8 crops/s here).
 $py scripts/train.py --model refine --data "$work/crops" --out "$work/runs/refine" --epochs 2 --batch 16 --lr 1e-3 --threads 1
 
-$py scripts/export_onnx.py --checkpoint "$work/runs/msos_div/last.pt" --out models/msos.onnx --data-seed "$train_seed,2"
+$py scripts/export_onnx.py --checkpoint "$work/runs/msos_mix/last.pt" --out models/msos.onnx --data-seed 2,12
 $py scripts/export_onnx.py --checkpoint "$work/runs/refine/last.pt" --out models/refine.onnx --data-seed $train_seed
-$py scripts/export_onnx.py --checkpoint "$work/runs/nocs/last.pt" --out models/nocs.onnx --data-seed $train_seed
+$py scripts/export_onnx.py --checkpoint "$work/runs/nocs_mix/last.pt" --out models/nocs.onnx --data-seed 2,12
 $py scripts/export_onnx.py --checkpoint "$work/runs/detector_ft2/last.pt" --out models/detector.onnx --data-seed $train_seed
 $py scripts/export_onnx.py --checkpoint "$work/runs/detector2_s3/last.pt" --out models/detector2/detector.onnx --data-seed 11
 $msos check-models "$work/synth_val" --split val --models models --json "$work/val_metrics.json"

@@ -163,8 +163,8 @@ fn example_pose_errors(extra: &[&str]) -> Vec<(Category, f64, f64)> {
 }
 
 /// Bounds on the example's pose errors: (mode, max °, max cm, mean °, mean cm). The shipped
-/// models give RGB-OD max 21.3° / 11.9 cm, mean 10.4° / 3.5 cm; RGB max 21.5° / 29.0 cm, mean
-/// 9.8° / 14.4 cm (RGB's error is the network's depth Z).
+/// models give RGB-OD max 21.7° / 11.5 cm, mean 8.6° / 2.7 cm; RGB max 15.2° / 32.3 cm, mean
+/// 7.8° / 15.6 cm (RGB's error is the network's depth Z).
 const EXAMPLE_BOUNDS: [(&str, f64, f64, f64, f64); 2] = [("RGB-OD", 30.0, 15.0, 14.0, 5.0), ("RGB", 30.0, 35.0, 14.0, 18.0)];
 
 #[test]

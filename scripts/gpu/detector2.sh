@@ -14,14 +14,10 @@
 #   target/release/msos check-models VAL --detector-only --negatives tests/data/photos/negatives ...
 set -euo pipefail
 cd "$(dirname "$0")/../.."
-out=${OUT:?set OUT to the folder that comes back}
 scenes=${SCENES:-1200}
 minutes=${MINUTES:-6}
-device=${DEVICE:-cuda}
 init=${INIT:-}
 work=${WORK:-/tmp/msos_gpu}
-msos=target/release/msos
-python=${PYTHON:-python3}
 script=detector2.sh
 modules="torch, numpy, safetensors, PIL"
 # shellcheck source=scripts/gpu/common.sh

@@ -16,15 +16,11 @@
 #   .venv/bin/python scripts/export_onnx.py --checkpoint OUT/msos.pt --out models/msos.onnx --data-seed 2,12
 set -euo pipefail
 cd "$(dirname "$0")/../.."
-out=${OUT:?set OUT to the folder that comes back}
 scenes=${SCENES:-3000}
 v1_scenes=${V1_SCENES:-960}
 minutes=${MINUTES:-4}
 epochs=${EPOCHS:-12}
-device=${DEVICE:-cuda}
 work=${WORK:-/tmp/msos_gpu_nets}
-msos=target/release/msos
-python=${PYTHON:-python3}
 script=msos_nocs.sh
 modules="torch, numpy, safetensors"
 # shellcheck source=scripts/gpu/common.sh

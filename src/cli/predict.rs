@@ -12,7 +12,7 @@ use super::ExitCode;
 use crate::geometry::ImageSize;
 use crate::io::atomic::write_all_atomic;
 use crate::io::detections::{CategoryIds, DetectionOptions, DetectionsRead};
-use crate::io::intrinsics::{photo_intrinsics, IntrinsicsRequest};
+use crate::io::intrinsics::{photo_intrinsics, IntrinsicsRequest, IntrinsicsSource};
 use crate::io::photo::{read_photo_file, Photo};
 use crate::io::sparse_depth::{read_sparse_depth, SparseDepth, SparseDepthPoint};
 use crate::pipeline::detector::{read_file_detections, Detection, DetectorConfig};
@@ -276,7 +276,7 @@ pub fn run(args: PredictArgs) -> anyhow::Result<ExitCode> {
     }
     let intrinsics = camera.intrinsics;
     let mut input_files = vec![args.image.clone()];
-    if camera.source == "file" {
+    if camera.source == IntrinsicsSource::File {
         input_files.push(PathBuf::from(&camera.detail));
     }
     input_files.extend(args.detections.iter().chain(&args.sparse_depth).chain(&args.observed_depth).chain(&args.gt_nocs).cloned());
@@ -346,7 +346,7 @@ pub fn run(args: PredictArgs) -> anyhow::Result<ExitCode> {
 
     let info = RunInfo {
         image: args.image.display().to_string(),
-        intrinsics_source: camera.source.to_owned(),
+        intrinsics_source: camera.source.name().to_owned(),
         warnings: camera.warning.iter().cloned().collect(),
         detections: detections_source,
         sparse_depth: args.sparse_depth.as_ref().map(|p| p.display().to_string()),

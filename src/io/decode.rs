@@ -1,7 +1,9 @@
-//! Image decoding with limits: every PNG or JPEG msos reads goes through [`decode_image`].
+//! Image decoding with limits: every PNG or JPEG msos reads goes through [`decode_image`]
+//! (or [`decode_image_with_exif`]); a file whose format is told by its content is first
+//! named by [`photo_format`].
 //!
 //! A file's header can declare any size, and a few kilobytes of compressed data can expand to
-//! gigabytes (a decompression bomb). The decoder is given [`IMAGE_LIMITS`]: a side of at most
+//! gigabytes (a decompression bomb). The decoder is given [`image_limits`]: a side of at most
 //! [`MAX_IMAGE_SIDE`] pixels and at most [`MAX_IMAGE_BYTES`] of decoded pixels, checked from the
 //! header before any pixel is decoded, so a hostile file costs neither memory nor time. Those
 //! limits hold a 100-megapixel 8-bit RGB photo (300 MB), far above phones' 12–50 MP.
@@ -28,6 +30,24 @@ pub fn image_limits() -> Limits {
     limits
 }
 
+/// The format of a photo's `bytes` (the content of `path`), told by the content, not the name:
+/// PNG or JPEG, else an error that names the file and says whether it was empty, not an image,
+/// or an image of another format.
+pub fn photo_format(bytes: &[u8], path: &Path) -> Result<ImageFormat, IoError> {
+    let invalid = |message: String| IoError::Invalid { path: path.to_path_buf(), message };
+    if bytes.is_empty() {
+        return Err(invalid(EMPTY.to_owned()));
+    }
+    match image::guess_format(bytes) {
+        Ok(format @ (ImageFormat::Png | ImageFormat::Jpeg)) => Ok(format),
+        Ok(other) => Err(invalid(format!("{other:?} images are not supported (PNG or JPEG)"))),
+        Err(_) => Err(invalid("not a PNG or JPEG image".to_owned())),
+    }
+}
+
+/// What an empty file is called in errors.
+const EMPTY: &str = "the file is empty (0 bytes)";
+
 /// Decodes `bytes` (the content of `path`) as `format` within [`image_limits`]; errors name the
 /// file and say whether it was empty, over the limits or not decodable.
 pub fn decode_image(bytes: &[u8], format: ImageFormat, path: &Path) -> Result<DynamicImage, IoError> {
@@ -39,7 +59,7 @@ pub fn decode_image(bytes: &[u8], format: ImageFormat, path: &Path) -> Result<Dy
 pub fn decode_image_with_exif(bytes: &[u8], format: ImageFormat, path: &Path) -> Result<(DynamicImage, Option<Vec<u8>>), IoError> {
     let invalid = |message: String| IoError::Invalid { path: path.to_path_buf(), message };
     if bytes.is_empty() {
-        return Err(invalid("the file is empty (0 bytes)".to_owned()));
+        return Err(invalid(EMPTY.to_owned()));
     }
     let name = match format {
         ImageFormat::Png => "PNG",

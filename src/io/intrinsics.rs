@@ -49,13 +49,40 @@ pub enum IntrinsicsRequest {
     Default,
 }
 
+/// Where a photo's intrinsics came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum IntrinsicsSource {
+    /// A `K.json` file (its path is [`PhotoIntrinsics::detail`]).
+    File,
+    /// A preset (`camera`, `real`).
+    Preset,
+    /// The photo's EXIF focal length.
+    Exif,
+    /// `--fov DEG`.
+    FieldOfView,
+    /// The 26 mm-equivalent guess.
+    Guessed,
+}
+
+impl IntrinsicsSource {
+    /// The name recorded in the prediction JSON (`intrinsics_source`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::File => "file",
+            Self::Preset => "preset",
+            Self::Exif => "exif",
+            Self::FieldOfView => "fov",
+            Self::Guessed => "guessed",
+        }
+    }
+}
+
 /// A photo's intrinsics, where they came from, and the warning to show when they are a guess.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PhotoIntrinsics {
     /// Bound to the photo's size.
     pub intrinsics: Intrinsics,
-    /// `"file"`, `"preset"`, `"exif"`, `"fov"` or `"guessed"` (recorded in the prediction JSON).
-    pub source: &'static str,
+    pub source: IntrinsicsSource,
     /// What the intrinsics were made from, for the user (`"EXIF FocalLengthIn35mmFilm"`).
     pub detail: String,
     /// Set when the intrinsics are a guess: print it, and record it.
@@ -83,7 +110,7 @@ pub fn photo_intrinsics(request: &IntrinsicsRequest, size: ImageSize, exif: Opti
             let intrinsics = intrinsics
                 .with_size(size)
                 .map_err(|err| IoError::Invalid { path: spec.into(), message: format!("for the {}x{} image: {err}", size.width, size.height) })?;
-            let source = if Intrinsics::preset(spec).is_some() { "preset" } else { "file" };
+            let source = if Intrinsics::preset(spec).is_some() { IntrinsicsSource::Preset } else { IntrinsicsSource::File };
             Ok(PhotoIntrinsics { intrinsics, source, detail: spec.clone(), warning: None })
         }
         IntrinsicsRequest::Exif => {
@@ -95,24 +122,24 @@ pub fn photo_intrinsics(request: &IntrinsicsRequest, size: ImageSize, exif: Opti
                     "the photo has no EXIF; give --intrinsics K.json or --fov DEG".to_owned()
                 },
             })?;
-            Ok(PhotoIntrinsics { intrinsics: centred(f)?, source: "exif", detail: tags.describe().to_owned(), warning: None })
+            Ok(PhotoIntrinsics { intrinsics: centred(f)?, source: IntrinsicsSource::Exif, detail: tags.describe().to_owned(), warning: None })
         }
         IntrinsicsRequest::FovDeg(fov) => {
             if !(fov.is_finite() && *fov > 0.0 && *fov < 180.0) {
                 return Err(IoError::Invalid { path: "--fov".into(), message: format!("{fov}° is not a horizontal field of view (0 < DEG < 180)") });
             }
             let f = f64::from(size.width) / 2.0 / (fov.to_radians() / 2.0).tan();
-            Ok(PhotoIntrinsics { intrinsics: centred(f)?, source: "fov", detail: format!("a {fov}° horizontal field of view"), warning: None })
+            Ok(PhotoIntrinsics { intrinsics: centred(f)?, source: IntrinsicsSource::FieldOfView, detail: format!("a {fov}° horizontal field of view"), warning: None })
         }
         IntrinsicsRequest::Default => match from_exif() {
-            Some((f, tags)) => Ok(PhotoIntrinsics { intrinsics: centred(f)?, source: "exif", detail: tags.describe().to_owned(), warning: None }),
+            Some((f, tags)) => Ok(PhotoIntrinsics { intrinsics: centred(f)?, source: IntrinsicsSource::Exif, detail: tags.describe().to_owned(), warning: None }),
             None => {
                 let guess = ExifCamera { focal_35mm: Some(GUESSED_FOCAL_35MM), ..ExifCamera::default() };
                 let (f, _) = guess.focal_px(size.width, size.height).expect("a 35 mm equivalent always gives a focal length");
                 let fov = 2.0 * (f64::from(size.width) / 2.0 / f).atan().to_degrees();
                 Ok(PhotoIntrinsics {
                     intrinsics: centred(f)?,
-                    source: "guessed",
+                    source: IntrinsicsSource::Guessed,
                     detail: format!("a {GUESSED_FOCAL_35MM} mm full-frame-equivalent guess"),
                     warning: Some(format!(
                         "no intrinsics given and the photo has no EXIF focal length: guessed f = {f:.1} px (a {GUESSED_FOCAL_35MM} mm \

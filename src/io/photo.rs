@@ -30,13 +30,7 @@ pub struct Photo {
 pub fn read_photo_file(path: &Path) -> Result<Photo, IoError> {
     let bytes = std::fs::read(path).map_err(|source| IoError::Read { path: path.to_path_buf(), source })?;
     let invalid = |message: String| IoError::Invalid { path: path.to_path_buf(), message };
-    if bytes.is_empty() {
-        return Err(invalid("the file is empty (0 bytes)".to_owned()));
-    }
-    let format = image::guess_format(&bytes).map_err(|_| invalid("not a PNG or JPEG image".to_owned()))?;
-    if !matches!(format, image::ImageFormat::Png | image::ImageFormat::Jpeg) {
-        return Err(invalid(format!("{format:?} images are not supported (PNG or JPEG)")));
-    }
+    let format = super::decode::photo_format(&bytes, path)?;
     let (mut image, raw_exif) = super::decode::decode_image_with_exif(&bytes, format, path)?;
     let orientation = raw_exif.as_deref().and_then(Orientation::from_exif_chunk).unwrap_or(Orientation::NoTransforms);
     image.apply_orientation(orientation);

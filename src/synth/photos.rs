@@ -296,7 +296,7 @@ impl PhotoBank {
 fn load_one(name: &str, path: &Path, config: &PhotoBankConfig) -> Result<(Arc<Photo>, u64), SynthError> {
     let bytes = std::fs::read(path).map_err(|source| IoError::Read { path: path.to_path_buf(), source })?;
     let invalid = |message: String| SynthError::Io(IoError::Invalid { path: path.to_path_buf(), message });
-    let format = image::guess_format(&bytes).map_err(|e| invalid(format!("cannot decode the photo: {e}")))?;
+    let format = crate::io::decode::photo_format(&bytes, path).map_err(SynthError::Io)?;
     let image = crate::io::decode::decode_image(&bytes, format, path).map_err(SynthError::Io)?;
     let image = image.to_rgb8();
     let (w, h) = image.dimensions();

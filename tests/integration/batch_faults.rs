@@ -91,6 +91,22 @@ fn finish(child: Child) -> Output {
     child.wait_with_output().unwrap()
 }
 
+/// An undisturbed run of `extra` into `out`: its `results.jsonl`, what every resume must give.
+fn reference_results(root: &Path, out: &Path, extra: &[&str]) -> Vec<u8> {
+    let run = batch(root, out, extra);
+    assert_eq!(run.status.code(), Some(0), "{}", text(&run));
+    std::fs::read(out.join("results.jsonl")).unwrap()
+}
+
+/// `extra` with `--resume` into `out` completes, leaves no corrupt record or temporary, and
+/// gives `expected` byte for byte; `what` names the case in failures.
+fn assert_resume_gives(root: &Path, out: &Path, extra: &[&str], expected: &[u8], what: &str) {
+    let resumed = batch(root, out, &[extra, &["--resume"]].concat());
+    assert_eq!(resumed.status.code(), Some(0), "{what}: {}", text(&resumed));
+    assert_no_corrupt_record(out, true);
+    assert!(std::fs::read(out.join("results.jsonl")).unwrap() == expected, "{what}: results.jsonl after the resume differs");
+}
+
 fn folder_size(dir: &Path) -> u64 {
     std::fs::read_dir(dir)
         .into_iter()
@@ -105,9 +121,7 @@ fn a_full_disk_stops_the_batch_cleanly_and_resume_finishes_it() {
     let dir = tempfile::tempdir().unwrap();
     let root = synth_set(dir.path(), 2, 3, 32);
     let reference = dir.path().join("reference");
-    let run = batch(&root, &reference, &["--detections", "gt"]);
-    assert_eq!(run.status.code(), Some(0), "{}", text(&run));
-    let expected = std::fs::read(reference.join("results.jsonl")).unwrap();
+    let expected = reference_results(&root, &reference, &["--detections", "gt"]);
     // Room for about two of the six frames' outputs (each frame writes ~1/6 of the folder).
     let room = folder_size(&reference) / 3;
     let disk = Tmpfs::mount(&dir.path().join("small_disk"), &format!("size={}k", room / 1024 + 4));
@@ -119,10 +133,7 @@ fn a_full_disk_stops_the_batch_cleanly_and_resume_finishes_it() {
     assert_no_corrupt_record(&out, true);
     // More room, then the same command with --resume finishes the run: the same bytes.
     disk.remount("size=256m");
-    let resumed = batch(&root, &out, &["--detections", "gt", "--resume"]);
-    assert_eq!(resumed.status.code(), Some(0), "{}", text(&resumed));
-    assert_no_corrupt_record(&out, true);
-    assert_eq!(std::fs::read(out.join("results.jsonl")).unwrap(), expected, "results.jsonl after the resume");
+    assert_resume_gives(&root, &out, &["--detections", "gt"], &expected, "after the full disk");
 }
 
 #[test]
@@ -131,10 +142,8 @@ fn kill_9_at_20_random_points_then_resume_gives_the_same_results() {
     let root = synth_set(dir.path(), 1, 4, 32);
     let reference = dir.path().join("reference");
     let start = Instant::now();
-    let run = batch(&root, &reference, &MODE);
+    let expected = reference_results(&root, &reference, &MODE);
     let whole_run = start.elapsed();
-    assert_eq!(run.status.code(), Some(0), "{}", text(&run));
-    let expected = std::fs::read(reference.join("results.jsonl")).unwrap();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(20);
     for point in 0..20 {
         let out = dir.path().join(format!("killed{point}"));
@@ -144,10 +153,7 @@ fn kill_9_at_20_random_points_then_resume_gives_the_same_results() {
         child.kill().unwrap(); // SIGKILL
         let _ = child.wait();
         assert_no_corrupt_record(&out, false);
-        let resumed = batch(&root, &out, &[&MODE[..], &["--resume"]].concat());
-        assert_eq!(resumed.status.code(), Some(0), "point {point} ({delay:?}): {}", text(&resumed));
-        assert_no_corrupt_record(&out, true);
-        assert_eq!(std::fs::read(out.join("results.jsonl")).unwrap(), expected, "point {point} ({delay:?}): results.jsonl after the resume");
+        assert_resume_gives(&root, &out, &MODE, &expected, &format!("point {point} ({delay:?})"));
     }
 }
 

@@ -44,6 +44,11 @@ pub fn example_path(name: &str) -> PathBuf {
 /// `msos predict` on the example scene with its detections file, the shipped models and
 /// `extra` flags, writing into `out`.
 pub fn predict_example(out: &std::path::Path, extra: &[&str]) -> std::process::Output {
+    predict_example_with_models(&shipped_models_dir(), out, extra)
+}
+
+/// [`predict_example`] with the models of `models`.
+pub fn predict_example_with_models(models: &std::path::Path, out: &std::path::Path, extra: &[&str]) -> std::process::Output {
     msos_bin()
         .arg("predict")
         .arg(example_path("color.png"))
@@ -53,7 +58,7 @@ pub fn predict_example(out: &std::path::Path, extra: &[&str]) -> std::process::O
         .arg(example_path("detections.json"))
         .args(extra)
         .arg("--models")
-        .arg(shipped_models_dir())
+        .arg(models)
         .arg("--out")
         .arg(out)
         .output()

@@ -13,7 +13,7 @@ use std::process::Output;
 use image::{ImageBuffer, Luma, Rgb, RgbImage};
 use msos::io::prediction::{PredictionFile, StatusRecord};
 
-use crate::common::{data_path, msos_bin, shipped_models_dir, Inputs};
+use crate::common::{data_path, msos_bin, predict_example_with_models, shipped_models_dir, Inputs};
 
 /// What a case must do.
 enum Expect {
@@ -310,23 +310,6 @@ fn models_with_nocs(bytes: &[u8]) -> tempfile::TempDir {
     dir
 }
 
-/// `msos predict` on the example scene with the models of `models`.
-fn predict_example_with(models: &Path, out: &Path) -> Output {
-    msos_bin()
-        .arg("predict")
-        .arg(crate::common::example_path("color.png"))
-        .arg("--intrinsics")
-        .arg(crate::common::example_path("K.json"))
-        .arg("--detections")
-        .arg(crate::common::example_path("detections.json"))
-        .arg("--models")
-        .arg(models)
-        .arg("--out")
-        .arg(out)
-        .output()
-        .unwrap()
-}
-
 #[test]
 fn broken_models_are_refused_at_load_or_fail_their_objects() {
     let shipped = std::fs::read(shipped_models_dir().join("nocs.onnx")).unwrap();
@@ -339,7 +322,7 @@ fn broken_models_are_refused_at_load_or_fail_their_objects() {
     for (case, bytes, needles) in cases {
         let models = models_with_nocs(&bytes);
         let out = tempfile::tempdir().unwrap();
-        let run = predict_example_with(models.path(), &out.path().join("out"));
+        let run = predict_example_with_models(models.path(), &out.path().join("out"), &[]);
         let err = stderr(&run);
         assert_eq!(run.status.code(), Some(1), "{case}: {err}");
         assert!(!err.contains("panicked"), "{case}: {err}");
@@ -352,7 +335,7 @@ fn broken_models_are_refused_at_load_or_fail_their_objects() {
     // nothing downstream sees a NaN, and no output is written.
     let models = models_with_nocs(&std::fs::read(data_path(&["hostile", "nan_nocs.onnx"])).unwrap());
     let out = tempfile::tempdir().unwrap();
-    let run = predict_example_with(models.path(), &out.path().join("out"));
+    let run = predict_example_with_models(models.path(), &out.path().join("out"), &[]);
     let err = stderr(&run);
     assert!(!err.contains("panicked"), "{err}");
     assert_eq!(run.status.code(), Some(1), "{err}");

@@ -42,7 +42,7 @@ pub fn category_color(category: Category) -> [u8; 3] {
 pub struct RunInfo {
     /// The image path as given.
     pub image: String,
-    /// Where the intrinsics came from ([`crate::io::intrinsics::PhotoIntrinsics::source`], or
+    /// Where the intrinsics came from ([`crate::io::intrinsics::IntrinsicsSource::name`], or
     /// `"dataset"` in a batch run).
     pub intrinsics_source: String,
     /// What the user must know about this run's outputs (a guessed focal length).

@@ -44,7 +44,7 @@ impl Drop for Tmpfs {
     }
 }
 
-/// Every record file under `out/records` parses; with `settled`, no temporary file is left
+/// Every record file under `out/records` parses (temporaries aside); with `settled`, no temporary file is left
 /// anywhere in `out` (a killed run may leave its temporaries: the next run removes them).
 fn assert_no_corrupt_record(out: &Path, settled: bool) {
     fn walk(dir: &Path, files: &mut Vec<PathBuf>) {
@@ -61,8 +61,11 @@ fn assert_no_corrupt_record(out: &Path, settled: bool) {
     walk(out, &mut files);
     for path in &files {
         let name = path.file_name().unwrap().to_string_lossy();
-        assert!(!settled || !name.contains(".tmp."), "a temporary file was left: {}", path.display());
-        if path.parent().and_then(Path::parent).is_some_and(|p| p.ends_with("records")) {
+        let temporary = name.contains(".tmp.");
+        assert!(!settled || !temporary, "a temporary file was left: {}", path.display());
+        // A killed run's temporary may be half-written: that is what it is for. Records proper
+        // are only ever renamed into place whole.
+        if !temporary && path.parent().and_then(Path::parent).is_some_and(|p| p.ends_with("records")) {
             let line = std::fs::read_to_string(path).unwrap();
             parse_line(line.trim(), path, 1).unwrap_or_else(|e| panic!("a corrupt record: {e}"));
         }

@@ -10,6 +10,21 @@ if ! command -v npm >/dev/null 2>&1; then
   exit 1
 fi
 npm ci --prefix scripts/gltf-validator --no-audit --no-fund --loglevel=error
+# puppeteer-core (drives the system Chromium; downloads no browser) for the page tests
+# (tests/integration/html.rs), and three.js + esbuild, which made assets/viewer/three-msos.min.js.
+npm ci --prefix scripts/viewer --no-audit --no-fund --loglevel=error
+# Debian's Chromium, the real browser the pages are opened in.
+CHROMIUM=${CHROMIUM:-/usr/bin/chromium}
+if [[ ! -x $CHROMIUM ]]; then
+  if [[ $(id -u) -eq 0 ]] && command -v apt-get >/dev/null 2>&1; then
+    echo "test.sh: installing Debian's chromium for the page tests"
+    DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends chromium >/dev/null
+  else
+    echo "test.sh: no Chromium at $CHROMIUM; the page tests need it (sudo apt-get install chromium, or set CHROMIUM)" >&2
+    exit 1
+  fi
+fi
+export CHROMIUM
 # numpy and pycocotools for scripts/convert_nocs_pkl.py's tests (real NOCS/SPD pickles hold numpy
 # arrays; the RLE is checked against pycocotools) and `msos detect`'s results; trimesh, the
 # external reader the output meshes must be watertight in: a project-local venv, pinned; tests/

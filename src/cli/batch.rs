@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use super::predict::{DepthArg, NocsArg};
 use super::progress::progress_bar;
 use super::ExitCode;
+use crate::pipeline::batch::index::INDEX_FILE;
 use crate::pipeline::batch::run::{run_batch, BatchConfig, BatchLayout, BatchOutputs, BatchRequest, BatchSummary, FrameOutcome};
 use crate::pipeline::runtime::RuntimeConfig;
 
@@ -54,6 +55,9 @@ use crate::pipeline::runtime::RuntimeConfig;
 ///   batch.json                the run's settings; a later run into DIR must use the same
 ///   summary.json              counts, failed frames with the reason, time and images/s
 ///                             (summary_shard<i>of<n>.json with --shard)
+///   index.html, plots/        open it in a browser: the summary, msos eval's table of
+///                             results.jsonl (--iou legacy) and its plots, a row per frame
+///                             linking its outputs (its page with --outputs html)
 /// Every file is written atomically. A frame that cannot be read or run is logged, counted
 /// and left out; the others go on. A full disk stops the run (no record is half-written): free
 /// space and rerun the same command with --resume.
@@ -96,8 +100,9 @@ pub struct BatchArgs {
     /// RGB-OD: one depth reading per object from the frame's depth.
     #[arg(long)]
     pub rgb_od: bool,
-    /// Which per-frame outputs to write besides the record: `all` (as msos predict: JSON,
-    /// .glb meshes, depth and overlay PNGs), `json` (the JSON only) or `none`.
+    /// Which per-frame outputs to write besides the record: `all` (as msos predict --no-html:
+    /// JSON, .glb meshes, depth and overlay PNGs), `html` (`all` and the page per frame,
+    /// frames/<scene>/<frame>.html, about 1 MB each), `json` (the JSON only) or `none`.
     #[arg(long, value_enum, default_value_t = OutputsArg::All)]
     pub outputs: OutputsArg,
     /// Run only frames k with k mod n = i (0 ≤ i < n, k = position in the split's frame
@@ -144,6 +149,7 @@ pub enum LayoutArg {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum OutputsArg {
     All,
+    Html,
     Json,
     None,
 }
@@ -162,6 +168,7 @@ impl From<OutputsArg> for BatchOutputs {
     fn from(arg: OutputsArg) -> Self {
         match arg {
             OutputsArg::All => Self::All,
+            OutputsArg::Html => Self::Html,
             OutputsArg::Json => Self::Json,
             OutputsArg::None => Self::None,
         }
@@ -207,7 +214,7 @@ pub fn run(args: BatchArgs) -> anyhow::Result<ExitCode> {
 }
 
 fn print_summary(summary: &BatchSummary, out: &Path) {
-    let shard = summary.shard.map_or(String::new(), |[i, n]| format!(" (shard {i}/{n})"));
+    let shard = summary.summary_shard_text();
     println!(
         "batch{shard}: {} frames: {} done, {} skipped (already complete), {} failed; {} objects, {} with a pose",
         summary.frames, summary.done, summary.skipped, summary.failed, summary.objects, summary.objects_ok
@@ -218,4 +225,5 @@ fn print_summary(summary: &BatchSummary, out: &Path) {
     }
     let results = out.join("results.jsonl");
     println!("wrote {} ({} records); evaluate with: msos eval {}", results.display(), summary.records, results.display());
+    println!("open {} in a browser: the summary, the benchmark table and plots, and the frames", out.join(INDEX_FILE).display());
 }

@@ -17,7 +17,7 @@ use crate::io::photo::{read_photo_file, Photo};
 use crate::io::sparse_depth::{read_sparse_depth, SparseDepth, SparseDepthPoint};
 use crate::pipeline::detector::{read_file_detections, Detection, DetectorConfig};
 use crate::pipeline::models::default_models_dir;
-use crate::pipeline::predict::outputs::{output_files, OutputNames, RunInfo};
+use crate::pipeline::predict::outputs::{output_files, OutputNames, OutputOptions, RunInfo};
 use crate::pipeline::predict::rgbod::{assign_depth_points, depth_point_from_map, mark_missing_depth_points, DepthPoint};
 use crate::io::png::{read_depth_png, read_rgb_png};
 use crate::pipeline::predict::{
@@ -49,6 +49,9 @@ use crate::pipeline::runtime::RuntimeConfig;
 ///   STEM_overlay.png  masks tinted by class, projected 3D boxes, object axes (x red, y green,
 ///                     z blue), a class-colour square at each box (bottle blue, bowl orange,
 ///                     camera green, can red, laptop purple, mug pink; failed: grey 2D box)
+///   STEM.html         open it in a browser: the overlay, a 3D view of the meshes and boxes
+///                     with the camera at the origin and the photo as a backdrop, and the
+///                     per-object table; self-contained (three.js inside, ~1 MB; --no-html)
 /// The files are written all together or not at all. A failed object is reported as failed,
 /// never given a made-up pose.
 ///
@@ -167,6 +170,9 @@ pub struct PredictArgs {
     /// mesh. For ablations; the default runs it.
     #[arg(long)]
     pub no_refine: bool,
+    /// Do not write STEM.html (the page with the overlay, the 3D view and the table).
+    #[arg(long)]
+    pub no_html: bool,
     /// Depth the pose is solved against: `rendered` (the mesh's own depth, D_r) or `observed`
     /// (--observed-depth; see "Modes" above).
     #[arg(long, value_enum, default_value_t = DepthArg::Rendered)]
@@ -314,6 +320,9 @@ pub fn run(args: PredictArgs) -> anyhow::Result<ExitCode> {
     // The same check runs on the actual files before writing; this one fails before the models run.
     let names = OutputNames { stem };
     let mut planned = vec![names.json(), names.scene_glb(), names.depth_png(), names.overlay_png()];
+    if !args.no_html {
+        planned.push(names.html());
+    }
     planned.extend((0..file_detections.as_ref().map_or(0, Vec::len)).map(|i| names.object_glb(i)));
     let planned: Vec<(PathBuf, Vec<u8>)> = planned.into_iter().map(|name| (args.out.join(name), Vec::new())).collect();
     check_no_clobber(&planned, &input_files)?;
@@ -356,7 +365,8 @@ pub fn run(args: PredictArgs) -> anyhow::Result<ExitCode> {
         timings_ms: BTreeMap::from([("read_inputs".to_owned(), read_ms), ("detect".to_owned(), detect_ms), ("total".to_owned(), ms_since(total))]),
     };
     let masks: Vec<&[bool]> = detections.iter().map(|d| d.mask.as_slice()).collect();
-    let files = output_files(&prediction, &photo, &masks, &names, &args.out, &info, &config.raster)?;
+    let options = OutputOptions { raster: config.raster, html: !args.no_html };
+    let files = output_files(&prediction, &photo, &masks, &names, &args.out, &info, &options)?;
     check_no_clobber(&files, &input_files)?;
     write_all_atomic(&files).context("writing the outputs (none were written)")?;
 

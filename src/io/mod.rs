@@ -11,6 +11,7 @@ pub mod detections;
 pub mod error;
 pub mod exif;
 pub mod glb;
+pub mod html;
 pub mod shards;
 pub mod sparse_depth;
 pub mod intrinsics;

@@ -8,7 +8,7 @@
 //! is solved against the rendered mesh depth `D_r`; `"observed"`: against the measured depth
 //! map `observed_depth`, the RGB-D NOCS pipeline), `nocs_source` (`"model"`: the NOCS network;
 //! `"gt"`: the given coordinate map `gt_nocs`), `seed`, `outputs` (file names written
-//! beside the JSON), `timings_ms` (stage → milliseconds for the whole image: `read_inputs`,
+//! beside the JSON; `html` only when the page was written), `timings_ms` (stage → milliseconds for the whole image: `read_inputs`,
 //! `detect`, `crop`, `msos_network`, `nocs_network`, `objects`, `write_outputs`, `total`), and
 //! `objects`.
 //!
@@ -104,6 +104,9 @@ pub struct OutputsRecord {
     pub depth_png: String,
     pub overlay_png: String,
     pub object_glbs: Vec<String>,
+    /// The page (`<stem>.html`) when one was written; absent in older files.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub html: Option<String>,
 }
 
 /// `"ok"` or `"failed"`.
@@ -238,6 +241,7 @@ mod tests {
                 depth_png: "color_depth.png".into(),
                 overlay_png: "color_overlay.png".into(),
                 object_glbs: vec![],
+                html: None,
             },
             timings_ms: BTreeMap::from([("total".to_owned(), 12.5)]),
             objects: vec![failed],

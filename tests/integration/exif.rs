@@ -101,3 +101,36 @@ fn bad_intrinsics_requests_are_named() {
     }
 }
 
+
+/// The README's phone example (`examples/phone/IMG_0001.jpg`, made by
+/// `scripts/make_phone_example.py`): the example scene stored turned, EXIF Orientation 6 and a
+/// 31 mm equivalent, i.e. f = 573.19 px where the scene's K.json says 577.5. Upright and with
+/// that focal length it must give the K.json run's objects, each depth scaled by the focal
+/// lengths' ratio (Z = z_noce · f / τ) up to what JPEG does to the pixels.
+#[test]
+fn the_phone_example_gives_the_k_json_result_through_exif() {
+    let example = |name: &str| Path::new(env!("CARGO_MANIFEST_DIR")).join("examples").join(name);
+    let dir = tempfile::tempdir().unwrap();
+    let detections = example("scene/detections.json");
+    let detections = detections.to_str().unwrap();
+    let phone = predict(&example("phone/IMG_0001.jpg"), &dir.path().join("phone"), &["--detections", detections, "--no-html"]);
+    assert_eq!(phone.status.code(), Some(0), "{}", stderr(&phone));
+    assert!(!stderr(&phone).contains("warning"), "EXIF has the focal length: nothing is guessed: {}", stderr(&phone));
+    let k_json = example("scene/K.json");
+    let reference = predict(&example("scene/color.png"), &dir.path().join("k"), &["--intrinsics", k_json.to_str().unwrap(), "--detections", detections, "--no-html"]);
+    assert_eq!(reference.status.code(), Some(0), "{}", stderr(&reference));
+
+    let (phone, reference) = (record(&dir.path().join("phone"), "IMG_0001"), record(&dir.path().join("k"), "color"));
+    assert_eq!(phone.intrinsics_source, "exif");
+    assert_eq!(phone.image_size, [640, 480], "upright");
+    let f = 31.0 * 800.0 / 36f64.hypot(24.0);
+    assert!((phone.intrinsics.fx - f).abs() < 1e-9 && (phone.intrinsics.cx - 319.5).abs() < 1e-9, "{:?}", phone.intrinsics);
+    assert_eq!(phone.objects.len(), reference.objects.len());
+    let ratio = f / reference.intrinsics.fx;
+    for (a, b) in phone.objects.iter().zip(&reference.objects) {
+        assert_eq!((a.category.as_str(), a.status), (b.category.as_str(), b.status));
+        assert_eq!(a.tau, b.tau, "the same masks give the same crops");
+        let scaled = a.network_depth_m.unwrap() / (b.network_depth_m.unwrap() * ratio);
+        assert!((scaled - 1.0).abs() < 0.03, "{}: network depth {:?} vs {:?} × {ratio:.4}", a.category, a.network_depth_m, b.network_depth_m);
+    }
+}

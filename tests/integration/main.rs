@@ -11,6 +11,7 @@ mod common;
 mod convert_nocs;
 mod gltf_validator;
 mod hostile;
+mod html;
 mod meshes;
 mod models;
 mod modes;

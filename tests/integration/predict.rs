@@ -11,7 +11,7 @@ use msos::pipeline::crop::{CropConfig, CropWindow, PixelBox};
 use msos::pipeline::detector::Detection;
 use msos::pipeline::models::msos::MsosOutput;
 use msos::pipeline::predict::lift::{lift_mesh, LiftConfig};
-use msos::pipeline::predict::outputs::{output_files, OutputNames, RunInfo};
+use msos::pipeline::predict::outputs::{output_files, OutputNames, OutputOptions, RunInfo};
 use msos::pipeline::predict::pose::{correspondences, solve_pose, PoseConfig};
 use msos::pipeline::predict::rgbod::DepthPoint;
 use msos::pipeline::predict::{
@@ -327,7 +327,7 @@ fn whole_image_with_exact_networks_gives_the_poses_and_readable_outputs() {
     let names = OutputNames { stem: "scene".into() };
     let info = RunInfo { image: "scene.png".into(), intrinsics_source: "file".into(), warnings: Vec::new(), detections: "test".into(), sparse_depth: None, observed_depth: None, gt_nocs: None, seed: 3, timings_ms: Default::default() };
     let masks: Vec<&[bool]> = detections.iter().map(|d| d.mask.as_slice()).collect();
-    let files = output_files(&prediction, &photo, &masks, &names, dir.path(), &info, &config.raster).unwrap();
+    let files = output_files(&prediction, &photo, &masks, &names, dir.path(), &info, &OutputOptions { raster: config.raster, html: false }).unwrap();
     msos::io::atomic::write_all_atomic(&files).unwrap();
     let mut written: Vec<String> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
     written.sort();

@@ -33,7 +33,8 @@ use crate::dataset::frame::{read_frame, DepthChoice, Frame, GtChoice, ReadOption
 use crate::dataset::layout::{list_frames, DatasetKind, DatasetSpec, FrameId};
 use crate::dataset::writer::read_obj_model;
 use crate::eval::depth::DepthMetricsConfig;
-use crate::eval::record::parse_line;
+use crate::eval::record::{parse_line, ImageRecord};
+use super::index::{write_index, IndexInputs};
 use crate::geometry::shape::ShapeMetricsConfig;
 use crate::geometry::TriMesh;
 use crate::io::atomic::{write_all_atomic, write_atomic};
@@ -41,7 +42,7 @@ use crate::io::detections::DetectionOptions;
 use crate::io::prediction::prediction_json;
 use crate::pipeline::detector::{read_file_detections, Detection, DetectorConfig};
 use crate::pipeline::models::default_models_dir;
-use crate::pipeline::predict::outputs::{output_files, prediction_record, OutputNames, RunInfo};
+use crate::pipeline::predict::outputs::{output_files, prediction_record, OutputNames, OutputOptions, RunInfo};
 use crate::pipeline::predict::rgbod::mark_missing_depth_points;
 use crate::pipeline::predict::{predict_image, LoadedModels, ModelsRequest, Networks, PredictConfig, PredictModes};
 use crate::pipeline::runtime::RuntimeConfig;
@@ -60,8 +61,10 @@ pub enum BatchLayout {
 /// Which per-frame outputs to write besides the record.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum BatchOutputs {
-    /// As `msos predict`: JSON, .glb meshes, depth and overlay PNGs.
+    /// As `msos predict --no-html`: JSON, .glb meshes, depth and overlay PNGs.
     All,
+    /// `All` and the page per frame (`<frame>.html`, about 1 MB each: three.js is in every page).
+    Html,
     /// The JSON only.
     Json,
     /// The record only.
@@ -372,14 +375,16 @@ pub fn run_batch(config: &BatchConfig, on_frame: &(dyn Fn(&FrameId, &FrameOutcom
     let outcomes: Vec<FrameOutcome> = outcomes.into_iter().map(|o| o.expect("every frame ran: the disk was not full")).collect();
     check_out_dir_unchanged(&config.out, &config.manifest())?;
 
-    let records = {
-        let _gathering = lock_file(&config.out.join(".msos-gather.lock"), LockKind::ExclusiveWait)?;
-        gather_results(&config.out, &frames_for_results(&config.spec, &config.frames))?
-    };
-    let summary = BatchSummary::new(&mine, &outcomes, seconds, records, config.shard);
+    // One run at a time rebuilds results.jsonl and index.html (shards end in any order; the last
+    // one's files hold every record).
+    let _gathering = lock_file(&config.out.join(".msos-gather.lock"), LockKind::ExclusiveWait)?;
+    let records = gather_results(&config.out, &frames_for_results(&config.spec, &config.frames))?;
+    let summary = BatchSummary::new(&mine, &outcomes, seconds, records.len(), config.shard);
     let path = config.out.join(summary.file_name());
     let json = serde_json::to_string_pretty(&summary).map_err(|err| PipelineError::Batch(format!("cannot encode the summary: {err}")))? + "\n";
     write_atomic(&path, json.as_bytes()).map_err(context(format!("cannot write {}", path.display())))?;
+    let settings = serde_json::to_string(&config.manifest()).map_err(|err| PipelineError::Batch(format!("cannot encode the settings: {err}")))?;
+    write_index(&config.out, &IndexInputs { summary: &summary, settings: &settings, records: &records })?;
     Ok(summary)
 }
 
@@ -468,9 +473,10 @@ fn run_frame(cx: &Shared<'_>, id: &FrameId) -> Result<(usize, usize), PipelineEr
         timings_ms: Default::default(),
     };
     let mut files = match config.outputs {
-        BatchOutputs::All => {
+        BatchOutputs::All | BatchOutputs::Html => {
             let masks: Vec<&[bool]> = detections.iter().map(|d: &Detection| d.mask.as_slice()).collect();
-            output_files(&prediction, &frame.color, &masks, &names, &out_dir, &info, &cx.predict.raster)?
+            let options = OutputOptions { raster: cx.predict.raster, html: config.outputs == BatchOutputs::Html };
+            output_files(&prediction, &frame.color, &masks, &names, &out_dir, &info, &options)?
         }
         BatchOutputs::Json => {
             let json = prediction_json(&prediction_record(&prediction, &names, &info)).map_err(context("encoding the prediction"))?;
@@ -525,9 +531,9 @@ fn gt_meshes(config: &BatchConfig, frame: &Frame) -> Vec<Option<TriMesh>> {
 
 /// Rewrites DIR/results.jsonl from the record files of `frames` (in that order), each checked
 /// by the evaluation's own parser; returns the number of records.
-fn gather_results(out: &Path, frames: &[FrameId]) -> Result<usize, PipelineError> {
+fn gather_results(out: &Path, frames: &[FrameId]) -> Result<Vec<(FrameId, ImageRecord)>, PipelineError> {
     let mut text = String::new();
-    let mut count = 0;
+    let mut records = Vec::new();
     for id in frames {
         let path = record_path(out, id);
         if !path.is_file() {
@@ -535,14 +541,14 @@ fn gather_results(out: &Path, frames: &[FrameId]) -> Result<usize, PipelineError
         }
         let line = std::fs::read_to_string(&path).map_err(context(format!("cannot read {}", path.display())))?;
         let line = line.trim();
-        parse_line(line, &path, 1).map_err(context(format!("{} is not a valid record; delete it and run the frame again", path.display())))?;
+        let record = parse_line(line, &path, 1).map_err(context(format!("{} is not a valid record; delete it and run the frame again", path.display())))?;
         text.push_str(line);
         text.push('\n');
-        count += 1;
+        records.push((id.clone(), record));
     }
     let path = out.join("results.jsonl");
     write_atomic(&path, text.as_bytes()).map_err(context(format!("cannot write {}", path.display())))?;
-    Ok(count)
+    Ok(records)
 }
 
 /// A frame that failed, with the reason.
@@ -606,6 +612,32 @@ impl BatchSummary {
     }
 
     /// `summary.json`, or `summary_shard<i>of<n>.json` for a shard.
+    /// `" (shard i/n)"` with a shard, else empty.
+    pub fn summary_shard_text(&self) -> String {
+        self.shard.map_or(String::new(), |[i, n]| format!(" (shard {i}/{n})"))
+    }
+
+    /// A summary of `frames` frames, `done` done and `failed` failed (frame k fails with
+    /// "frame k failed"), for tests of what reads summaries.
+    #[cfg(test)]
+    pub(crate) fn for_tests(frames: usize, done: usize, failed: usize) -> Self {
+        Self {
+            shard: None,
+            frames,
+            done,
+            skipped: frames - done - failed,
+            failed,
+            objects: 0,
+            objects_ok: 0,
+            failed_frames: (0..failed)
+                .map(|k| FailedFrame { frame: FrameId::synth(0, k as u32).to_string(), error: format!("frame {k} failed") })
+                .collect(),
+            seconds: 0.0,
+            images_per_s: 0.0,
+            records: done,
+        }
+    }
+
     pub fn file_name(&self) -> String {
         match self.shard {
             Some([i, n]) => format!("summary_shard{i}of{n}.json"),

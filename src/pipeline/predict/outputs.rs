@@ -5,7 +5,9 @@
 //! * `<stem>_obj<i>.glb`: the metric mesh of ok object `i` (detection index) in the camera frame;
 //! * `<stem>_scene.glb`: all ok objects in one scene (empty when none is ok);
 //! * `<stem>_depth.png`: uint16 millimetres of all ok meshes rendered together (0 = no object);
-//! * `<stem>_overlay.png`: masks, projected 3D boxes and axes ([`crate::io::overlay`]).
+//! * `<stem>_overlay.png`: masks, projected 3D boxes and axes ([`crate::io::overlay`]);
+//! * `<stem>.html` (with [`OutputOptions::html`]): the page to look at it all in a browser
+//!   ([`crate::io::html`]).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -18,6 +20,7 @@ use crate::dataset::Category;
 use crate::geometry::raster::{RasterBuffer, RasterConfig};
 use crate::geometry::similarity::similarity_to_matrix4;
 use crate::io::glb::{write_glb, GlbMesh};
+use crate::io::html::{scene_page_html, ScenePage};
 use crate::io::overlay::{draw_overlay, OverlayObject, OverlayPose};
 use crate::io::png::{encode_depth_png, encode_rgb_png, Depth16Image};
 use crate::io::prediction::{
@@ -82,6 +85,40 @@ impl OutputNames {
     pub fn overlay_png(&self) -> String {
         format!("{}_overlay.png", self.stem)
     }
+    pub fn html(&self) -> String {
+        format!("{}.html", self.stem)
+    }
+}
+
+/// How the outputs are made.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OutputOptions {
+    /// The depth PNG's rasterisation.
+    pub raster: RasterConfig,
+    /// Also write `<stem>.html`.
+    pub html: bool,
+}
+
+/// Longest side of the photo embedded in the page as the 3D view's backdrop, pixels.
+const BACKDROP_LONG_SIDE: u32 = 1024;
+/// Longest side of the overlay shown in the page (the PNG beside it is full size), pixels.
+const PAGE_OVERLAY_LONG_SIDE: u32 = 1600;
+
+/// A JPEG of `image` reduced (never enlarged) to at most `long_side` pixels on its longer side.
+fn page_jpeg(image: &RgbImage, long_side: u32) -> Result<Vec<u8>, String> {
+    let (w, h) = image.dimensions();
+    let factor = f64::from(long_side) / f64::from(w.max(h));
+    let reduced;
+    let shown = if factor < 1.0 {
+        let size = |v: u32| ((f64::from(v) * factor).round() as u32).max(1);
+        reduced = image::imageops::resize(image, size(w), size(h), image::imageops::FilterType::Triangle);
+        &reduced
+    } else {
+        image
+    };
+    let mut bytes = Vec::new();
+    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut bytes, 88).encode_image(shown).map_err(|err| err.to_string())?;
+    Ok(bytes)
 }
 
 /// The JSON record of a prediction.
@@ -112,6 +149,7 @@ pub fn prediction_record(prediction: &ImagePrediction, names: &OutputNames, info
             depth_png: names.depth_png(),
             overlay_png: names.overlay_png(),
             object_glbs: prediction.objects.iter().filter(|o| o.is_ok()).map(|o| names.object_glb(o.index)).collect(),
+            html: None,
         },
         timings_ms,
         objects: prediction.objects.iter().map(|o| object_record(o, names)).collect(),
@@ -237,12 +275,13 @@ pub fn output_files(
     names: &OutputNames,
     out_dir: &Path,
     info: &RunInfo,
-    raster: &RasterConfig,
+    options: &OutputOptions,
 ) -> Result<Vec<(PathBuf, Vec<u8>)>, PipelineError> {
     let encode = |what: &str, err: String| PipelineError::Predict(format!("encoding {what}: {err}"));
-    let record = prediction_record(prediction, names, info);
+    let mut record = prediction_record(prediction, names, info);
+    record.outputs.html = options.html.then(|| names.html());
     let json = prediction_json(&record).map_err(|err| encode(&names.json(), err.to_string()))?;
-    let mut files = vec![(out_dir.join(names.json()), json.into_bytes())];
+    let mut files = vec![(out_dir.join(names.json()), json.clone().into_bytes())];
 
     let ok: Vec<(&ObjectPrediction, &crate::geometry::TriMesh)> =
         prediction.objects.iter().filter(|o| o.is_ok()).filter_map(|o| o.lift.as_ref().map(|l| (o, &l.mesh_in_camera))).collect();
@@ -255,10 +294,10 @@ pub fn output_files(
         files.push((out_dir.join(names.object_glb(object.index)), bytes));
     }
     let scene: Vec<GlbMesh<'_>> = ok.iter().map(|(object, mesh)| glb_mesh(object, mesh)).collect();
-    let bytes = write_glb(&scene).map_err(|err| encode(&names.scene_glb(), err.to_string()))?;
-    files.push((out_dir.join(names.scene_glb()), bytes));
+    let scene_glb = write_glb(&scene).map_err(|err| encode(&names.scene_glb(), err.to_string()))?;
+    files.push((out_dir.join(names.scene_glb()), scene_glb.clone()));
 
-    let depth = scene_depth_mm(prediction, raster)?;
+    let depth = scene_depth_mm(prediction, &options.raster)?;
     files.push((out_dir.join(names.depth_png()), encode_depth_png(&depth).map_err(|err| encode(&names.depth_png(), err))?));
 
     let overlay_objects: Vec<OverlayObject<'_>> = prediction
@@ -278,5 +317,15 @@ pub fn output_files(
         .collect();
     let overlay = draw_overlay(photo, &prediction.intrinsics, &overlay_objects);
     files.push((out_dir.join(names.overlay_png()), encode_rgb_png(&overlay).map_err(|err| encode(&names.overlay_png(), err))?));
+    if options.html {
+        let page = ScenePage {
+            record: &record,
+            record_json: &json,
+            scene_glb: &scene_glb,
+            backdrop_jpeg: &page_jpeg(photo, BACKDROP_LONG_SIDE).map_err(|err| encode(&names.html(), err))?,
+            overlay_jpeg: &page_jpeg(&overlay, PAGE_OVERLAY_LONG_SIDE).map_err(|err| encode(&names.html(), err))?,
+        };
+        files.push((out_dir.join(names.html()), scene_page_html(&page).into_bytes()));
+    }
     Ok(files)
 }

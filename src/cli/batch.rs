@@ -164,6 +164,12 @@ impl From<LayoutArg> for BatchLayout {
     }
 }
 
+impl From<LayoutArg> for crate::dataset::DatasetKind {
+    fn from(arg: LayoutArg) -> Self {
+        BatchLayout::from(arg).into()
+    }
+}
+
 impl From<OutputsArg> for BatchOutputs {
     fn from(arg: OutputsArg) -> Self {
         match arg {

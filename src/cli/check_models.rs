@@ -8,7 +8,9 @@ use anyhow::{bail, Context};
 use super::progress::progress_bar;
 use crate::dataset::frame::{read_frame, DepthChoice, GtChoice, ReadOptions};
 use crate::dataset::layout::{list_frames, DatasetSpec};
-use crate::dataset::writer::read_obj_model;
+use crate::dataset::obj_models::read_model_mesh;
+use crate::dataset::DatasetKind;
+use super::batch::LayoutArg;
 use crate::eval::networks::{nocs_error, relative_error, spread, voxel_iou, Spread};
 use crate::io::atomic::write_atomic;
 use crate::pipeline::batch::instance_mask;
@@ -47,9 +49,14 @@ use crate::pipeline::training::{instance_sample, SampleConfig};
 #[derive(Debug, clap::Args)]
 #[command(verbatim_doc_comment)]
 pub struct CheckModelsArgs {
-    /// The data set root (the --out folder of `msos synth`).
+    /// The data set root: `msos synth`'s --out folder, or the NOCS data/ folder (CAMERA25:
+    /// CAMERA/<split>/, REAL275: Real/<split>/, each with gts/ converted by
+    /// scripts/convert_nocs_pkl.py and the release's obj_models/).
     #[arg(value_name = "DATASET")]
     pub dataset: PathBuf,
+    /// The data set's layout (default: found from DATASET, as msos batch does).
+    #[arg(long, value_enum)]
+    pub layout: Option<LayoutArg>,
     #[arg(long, default_value = "val")]
     pub split: String,
     /// Folder with msos.onnx, nocs.onnx, refine.onnx and detector.onnx (default: the shipped models/).
@@ -236,7 +243,7 @@ pub fn run(args: CheckModelsArgs) -> anyhow::Result<super::ExitCode> {
     let (msos, nocs) = (&models.networks.msos, &models.networks.nocs);
     let refine = models.networks.refine.as_ref().context("refine.onnx is not loaded")?;
     let detector = models.detector.as_ref().context("detector.onnx is not loaded")?;
-    let spec = DatasetSpec::synth(&args.dataset, &args.split).with_context(|| format!("data set {}", args.dataset.display()))?;
+    let spec = DatasetSpec::open(&args.dataset, &args.split, args.layout.map(DatasetKind::from)).with_context(|| format!("data set {}", args.dataset.display()))?;
     let mut frames = list_frames(&spec)?;
     if let Some(limit) = args.limit {
         frames.truncate(limit);
@@ -261,7 +268,7 @@ pub fn run(args: CheckModelsArgs) -> anyhow::Result<super::ExitCode> {
 
         let mut samples = Vec::new();
         for instance in &frame.instances {
-            let mesh = read_obj_model(&args.dataset, &args.split, &instance.model).context("reading a GT mesh")?;
+            let mesh = read_model_mesh(&spec, instance).context("reading a GT mesh")?;
             if let Ok(sample) = instance_sample(&frame, instance, &mesh, &config)? {
                 let pose = instance.gt.as_ref().context("GT required")?.camera_from_object()?;
                 let gt_in_view = mesh_in_view(&mesh, &pose)?;
@@ -357,7 +364,7 @@ fn match_frame(frame: &crate::dataset::Frame, gt_masks: &[Vec<bool>], detections
 
 /// `--detector-only`: the detector's figures on the synthetic frames and the real photographs.
 fn check_detector(args: &CheckModelsArgs, detector: &DetectorModel) -> anyhow::Result<super::ExitCode> {
-    let spec = DatasetSpec::synth(&args.dataset, &args.split).with_context(|| format!("data set {}", args.dataset.display()))?;
+    let spec = DatasetSpec::open(&args.dataset, &args.split, args.layout.map(DatasetKind::from)).with_context(|| format!("data set {}", args.dataset.display()))?;
     let mut frames = list_frames(&spec)?;
     if let Some(limit) = args.limit {
         frames.truncate(limit);

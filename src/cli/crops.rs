@@ -9,7 +9,9 @@ use rayon::prelude::*;
 use super::progress::progress_bar;
 use crate::dataset::frame::{read_frame, DepthChoice, GtChoice, ReadOptions};
 use crate::dataset::layout::{list_frames, DatasetSpec};
-use crate::dataset::writer::read_obj_model;
+use crate::dataset::obj_models::read_model_mesh;
+use crate::dataset::DatasetKind;
+use super::batch::LayoutArg;
 use crate::io::atomic::write_atomic;
 use crate::io::shards::Shard;
 use crate::pipeline::crop::{CropConfig, INPUT_CHANNELS, RGB_MEAN, RGB_STD};
@@ -17,7 +19,12 @@ use crate::pipeline::training::{
     detector_sample, detector_sample_v2, instance_sample, DetectorSample, DetectorSampleV2, InstanceSample, SampleConfig, Skip, MAX_DETECTOR_INSTANCES,
 };
 
-/// Write training shards (safetensors) from a data set made by `msos synth`.
+/// Write training shards (safetensors) from a data set: `msos synth` output, CAMERA25 or REAL275.
+///
+/// CAMERA25 and REAL275 are read from the NOCS data/ folder as msos batch reads them (--layout,
+/// or found from DATASET), their GT meshes from the release's obj_models/ (CAMERA:
+/// obj_models/<split>/<synset>/<model>/model.obj, REAL: obj_models/real_<split>/<name>.obj
+/// with <name>.txt), turned into the NOCS frame (src/dataset/obj_models.rs).
 ///
 /// Per GT instance (MSOS and NOCS networks), `crops_NNNN.safetensors` holds: `input`
 /// f32 [N,4,P,P] (the exact inference crop), `class_id` i64 [N], `voxels` u8 [N,V,V,V]
@@ -39,12 +46,18 @@ use crate::pipeline::training::{
 /// Example:
 ///   msos crops data/synth --split train --out data/crops --size 96
 ///   msos crops data/synth --split train --out data/detector --no-instances
+///   msos crops nocs/data --layout camera25 --split train --out data/camera_crops
 #[derive(Debug, clap::Args)]
 #[command(verbatim_doc_comment)]
 pub struct CropsArgs {
-    /// The data set root (the --out folder of `msos synth`).
+    /// The data set root: `msos synth`'s --out folder, or the NOCS data/ folder (CAMERA25:
+    /// CAMERA/<split>/, REAL275: Real/<split>/, each with gts/ converted by
+    /// scripts/convert_nocs_pkl.py and the release's obj_models/).
     #[arg(value_name = "DATASET")]
     pub dataset: PathBuf,
+    /// The data set's layout (default: found from DATASET, as msos batch does).
+    #[arg(long, value_enum)]
+    pub layout: Option<LayoutArg>,
     /// Split folder name.
     #[arg(long, default_value = "train")]
     pub split: String,
@@ -95,7 +108,7 @@ pub fn run(args: CropsArgs) -> anyhow::Result<super::ExitCode> {
     if args.voxels == 0 || args.frames_per_shard == 0 {
         bail!("--voxels and --frames-per-shard must be positive");
     }
-    let spec = DatasetSpec::synth(&args.dataset, &args.split).with_context(|| format!("data set {}", args.dataset.display()))?;
+    let spec = DatasetSpec::open(&args.dataset, &args.split, args.layout.map(DatasetKind::from)).with_context(|| format!("data set {}", args.dataset.display()))?;
     let frames = list_frames(&spec).with_context(|| format!("listing frames of {}", spec.split_dir.display()))?;
     if frames.is_empty() {
         bail!("no frames in {}", spec.split_dir.display());
@@ -116,7 +129,7 @@ pub fn run(args: CropsArgs) -> anyhow::Result<super::ExitCode> {
                 let mut skips = 0usize;
                 if !args.no_instances {
                     for instance in &frame.instances {
-                        let mesh = read_obj_model(&args.dataset, &args.split, &instance.model).context("reading a GT mesh")?;
+                        let mesh = read_model_mesh(&spec, instance).context("reading a GT mesh")?;
                         match instance_sample(&frame, instance, &mesh, &config)? {
                             Ok(sample) => samples.push(sample),
                             Err(Skip::TooSmall { .. } | Skip::NoGroundTruth) => skips += 1,

@@ -23,6 +23,30 @@ pub enum DatasetKind {
     Synth,
 }
 
+/// The layout of the data set at `root`, from what it holds: `msos synth` output (`intrinsics.json`
+/// and `<split>/`), the NOCS `data/` folder with `CAMERA/<split>/` (CAMERA25) or `Real/<split>/`
+/// (REAL275). An error names the folders looked for.
+pub fn detect_kind(root: &Path, split: &str) -> Result<DatasetKind, DatasetError> {
+    if root.join("intrinsics.json").is_file() && root.join(split).is_dir() {
+        return Ok(DatasetKind::Synth);
+    }
+    if root.join("CAMERA").join(split).is_dir() {
+        return Ok(DatasetKind::Camera25);
+    }
+    if root.join("Real").join(split).is_dir() {
+        return Ok(DatasetKind::Real275);
+    }
+    Err(DatasetError::Inconsistent {
+        path: root.to_path_buf(),
+        message: format!(
+            "cannot tell the layout of the data set: none of {synth} (with intrinsics.json), {camera}, {real} is a folder; give --layout and check --split",
+            synth = root.join(split).display(),
+            camera = root.join("CAMERA").join(split).display(),
+            real = root.join("Real").join(split).display(),
+        ),
+    })
+}
+
 /// A frame of a split: its scene folder name and frame number as the files spell them.
 #[derive(Debug, Clone, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct FrameId {
@@ -78,6 +102,9 @@ pub struct DatasetSpec {
     pub gt_naming: GtNaming,
     pub composed_depth_dir: Option<PathBuf>,
     pub intrinsics: Intrinsics,
+    /// Where the instances' GT meshes are ([`super::obj_models`] reads them): `obj_models/<split>`
+    /// (synth, CAMERA25) or `obj_models/real_<split>` (REAL275) under the root.
+    pub models_dir: PathBuf,
 }
 
 impl DatasetSpec {
@@ -95,6 +122,7 @@ impl DatasetSpec {
             gt_naming: GtNaming::SceneFrame,
             composed_depth_dir: None,
             intrinsics: read_intrinsics_json(&k_path)?,
+            models_dir: root.join("obj_models").join(split),
         })
     }
 
@@ -108,6 +136,7 @@ impl DatasetSpec {
             gt_naming: GtNaming::Prefixed(format!("results_{split}_")),
             composed_depth_dir: composed.is_dir().then_some(composed),
             intrinsics: Intrinsics::camera25(),
+            models_dir: data_root.join("obj_models").join(split),
         }
     }
 
@@ -120,7 +149,19 @@ impl DatasetSpec {
             gt_naming: GtNaming::Prefixed(format!("results_real_{split}_")),
             composed_depth_dir: None,
             intrinsics: Intrinsics::real275(),
+            models_dir: data_root.join("obj_models").join(format!("real_{split}")),
         }
+    }
+
+    /// The split `split` of the data set at `root` in `kind`'s layout ([`DatasetSpec::synth`],
+    /// [`DatasetSpec::camera25`], [`DatasetSpec::real275`]); `None`: found from what `root`
+    /// holds ([`detect_kind`]).
+    pub fn open(root: &Path, split: &str, kind: Option<DatasetKind>) -> Result<Self, DatasetError> {
+        Ok(match kind.map_or_else(|| detect_kind(root, split), Ok)? {
+            DatasetKind::Synth => Self::synth(root, split)?,
+            DatasetKind::Camera25 => Self::camera25(root, split),
+            DatasetKind::Real275 => Self::real275(root, split),
+        })
     }
 
     /// The paths of a frame's files (whether or not they exist).

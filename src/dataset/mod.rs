@@ -1,6 +1,7 @@
 //! The NOCS data-set layout (CAMERA25, REAL275 and `msos synth` output): where the files are
 //! ([`layout`]), reading one frame into a checked [`Frame`] ([`frame`]), the meta and
-//! ground-truth formats ([`meta`], [`gt`]), and writing frames ([`writer`]).
+//! ground-truth formats ([`meta`], [`gt`]), the instances' GT meshes ([`obj_models`]), and
+//! writing frames ([`writer`]).
 //!
 //! ```no_run
 //! # fn main() -> Result<(), msos::dataset::DatasetError> {
@@ -21,6 +22,7 @@ pub mod frame;
 pub mod gt;
 pub mod layout;
 pub mod meta;
+pub mod obj_models;
 pub mod writer;
 
 pub use category::Category;
@@ -29,5 +31,5 @@ pub use frame::{
     Correspondences, DepthChoice, Frame, FrameDepth, FrameInstance, GtChoice, ReadOptions, decode_nocs, read_frame,
 };
 pub use gt::{AnyGtFile, ConvertedGtFile, GtFile, GtPose, GtRecord};
-pub use layout::{DatasetKind, DatasetSpec, FrameId, FramePaths, GtNaming, list_frames};
+pub use layout::{DatasetKind, DatasetSpec, FrameId, FramePaths, GtNaming, detect_kind, list_frames};
 pub use meta::MetaLine;

@@ -15,6 +15,7 @@ mod html;
 mod meshes;
 mod models;
 mod modes;
+mod nocs_layouts;
 mod eval;
 mod exif;
 mod predict;

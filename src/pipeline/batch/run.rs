@@ -31,7 +31,7 @@ use super::{
 };
 use crate::dataset::frame::{read_frame, DepthChoice, Frame, GtChoice, ReadOptions};
 use crate::dataset::layout::{list_frames, DatasetKind, DatasetSpec, FrameId};
-use crate::dataset::writer::read_obj_model;
+use crate::dataset::obj_models::read_model_mesh;
 use crate::eval::depth::DepthMetricsConfig;
 use crate::eval::record::{parse_line, ImageRecord};
 use super::index::{write_index, IndexInputs};
@@ -165,11 +165,9 @@ pub struct BatchConfig {
 impl BatchConfig {
     /// Checks a request and lists its frames. Errors name the flag or the folder at fault.
     pub fn new(request: BatchRequest) -> Result<Self, PipelineError> {
-        let layout = match request.layout {
-            Some(layout) => layout,
-            None => detect_layout(&request.root, &request.split)?,
-        };
-        let spec = dataset_spec(layout, &request.root, &request.split)?;
+        let spec = DatasetSpec::open(&request.root, &request.split, request.layout.map(DatasetKind::from))
+            .map_err(context(format!("data set {}", request.root.display())))?;
+        let layout = BatchLayout::from(spec.kind);
         let detections = DetectionsSource::parse(&request.detections)?;
         let shard = request.shard.as_deref().map(parse_shard).transpose()?;
         let mut frames = list_frames(&spec).map_err(context(format!("listing the frames of split {}", request.split)))?;
@@ -264,32 +262,24 @@ fn parse_shard(text: &str) -> Result<(usize, usize), PipelineError> {
     }
 }
 
-fn detect_layout(root: &Path, split: &str) -> Result<BatchLayout, PipelineError> {
-    if root.join("intrinsics.json").is_file() && root.join(split).is_dir() {
-        return Ok(BatchLayout::Synth);
+impl From<BatchLayout> for DatasetKind {
+    fn from(layout: BatchLayout) -> Self {
+        match layout {
+            BatchLayout::Synth => Self::Synth,
+            BatchLayout::Camera25 => Self::Camera25,
+            BatchLayout::Real275 => Self::Real275,
+        }
     }
-    if root.join("CAMERA").join(split).is_dir() {
-        return Ok(BatchLayout::Camera25);
-    }
-    if root.join("Real").join(split).is_dir() {
-        return Ok(BatchLayout::Real275);
-    }
-    Err(PipelineError::Batch(format!(
-        "cannot tell the layout of {root}: none of {synth} (with intrinsics.json), {camera}, {real} is a folder; \
-         give --layout and check --split",
-        root = root.display(),
-        synth = root.join(split).display(),
-        camera = root.join("CAMERA").join(split).display(),
-        real = root.join("Real").join(split).display(),
-    )))
 }
 
-fn dataset_spec(layout: BatchLayout, root: &Path, split: &str) -> Result<DatasetSpec, PipelineError> {
-    Ok(match layout {
-        BatchLayout::Synth => DatasetSpec::synth(root, split).map_err(context(format!("data set {}", root.display())))?,
-        BatchLayout::Camera25 => DatasetSpec::camera25(root, split),
-        BatchLayout::Real275 => DatasetSpec::real275(root, split),
-    })
+impl From<DatasetKind> for BatchLayout {
+    fn from(kind: DatasetKind) -> Self {
+        match kind {
+            DatasetKind::Synth => Self::Synth,
+            DatasetKind::Camera25 => Self::Camera25,
+            DatasetKind::Real275 => Self::Real275,
+        }
+    }
 }
 
 /// What one frame came to.
@@ -515,18 +505,11 @@ fn detections_file(dir: &Path, id: &FrameId) -> Result<PathBuf, PipelineError> {
     })
 }
 
-/// The GT meshes (NOCS object frame) of the frame's instances, where the layout has them in a
-/// form msos reads (synth); `None` elsewhere.
+/// The GT meshes (NOCS object frame) of the frame's instances, from the layout's `obj_models/`
+/// ([`read_model_mesh`]); `None` where a mesh cannot be read (that object then has no shape
+/// metrics; `msos eval` counts how many predictions carry them).
 fn gt_meshes(config: &BatchConfig, frame: &Frame) -> Vec<Option<TriMesh>> {
-    frame
-        .instances
-        .iter()
-        .map(|instance| match config.spec.kind {
-            DatasetKind::Synth => read_obj_model(&config.root, &config.split, &instance.model).ok(),
-            // CAMERA25's meshes need their z flipped and REAL275's are metric; not read yet.
-            DatasetKind::Camera25 | DatasetKind::Real275 => None,
-        })
-        .collect()
+    frame.instances.iter().map(|instance| read_model_mesh(&config.spec, instance).ok()).collect()
 }
 
 /// Rewrites DIR/results.jsonl from the record files of `frames` (in that order), each checked

@@ -56,22 +56,26 @@ $py scripts/train.py --model detector --data "$work/crops" --out "$work/runs/det
 $py scripts/train.py --model detector --data "$work/crops" --out "$work/runs/detector_ft2" --epochs 12 --batch 8 --threads 2 \
   --lr 5e-4 --init "$work/runs/detector_ft/last.pt"
 
-# The detector/2 model (models/detector2/): synth v2 with real photographs as textures and per-frame focal
-# lengths, plus the photo bank's photographs as pure negatives (none shows the six classes).
-# Three stages, each run after reading the previous one's figures (models/README.md says why):
-# 4 epochs of a 9-epoch schedule at lr 2e-3 with the cross-entropy over all cells only; then
-# 1 epoch of a 5-epoch schedule at lr 1e-3 with the object cells' cross-entropy added
-# (weight 1); then 8 epochs at lr 1e-3 with weight 2.
-$msos synth --out "$work/det2/train" --split train --scenes 1200 --frames-per-scene 4 --seed 11 \
+# The detector/2 model (models/detector2/): both looks, synth v2 with real photographs as
+# textures and per-frame focal lengths (seed 13) and v1 (seed 3), plus the photo bank's
+# photographs as pure negatives (none shows the six classes). Two stages, the second run after
+# reading the first's figures (models/README.md): 8 epochs at lr 2e-3, then 4 from those weights
+# at lr 7e-4, the object cells' cross-entropy weighted 2 throughout.
+$msos synth --out "$work/det3/v2" --split train --scenes 900 --frames-per-scene 4 --seed 13 \
   --photos "$work/photos" --focal-px 400:1600
-$msos crops "$work/det2/train" --split train --out "$work/det2/train_shards" --no-instances
-det2=(--model detector2 --data "$work/det2/train_shards" --batch 16 --width 20 --negatives "$work/photos"
-      --negative-fraction 0.2 --threads 2)
-$py scripts/train.py "${det2[@]}" --out "$work/runs/detector2_stage1" --epochs 9 --lr 2e-3 --object-class-weight 0 --stop-epoch 4
-$py scripts/train.py "${det2[@]}" --out "$work/runs/detector2_s2a" --epochs 5 --lr 1e-3 --object-class-weight 1 --stop-epoch 1 \
-  --init "$work/runs/detector2_stage1/last.pt"
-$py scripts/train.py "${det2[@]}" --out "$work/runs/detector2_s3" --epochs 8 --lr 1e-3 --object-class-weight 2 \
-  --init "$work/runs/detector2_s2a/last.pt"
+$msos synth --out "$work/det3/v1" --split train --scenes 480 --frames-per-scene 4 --seed 3 --style v1
+mkdir -p "$work/det3/shards_mix"
+for set in v1 v2; do
+  $msos crops "$work/det3/$set" --split train --out "$work/det3/shards_$set" --no-instances
+  for f in "$work/det3/shards_$set"/detector2_*.safetensors; do
+    ln -sf "$(realpath "$f")" "$work/det3/shards_mix/detector2_${set}_$(basename "$f" | sed 's/^detector2_//')"
+  done
+done
+cp "$work/det3/shards_v2/meta.json" "$work/det3/shards_mix/meta.json"
+det2=(--model detector2 --data "$work/det3/shards_mix" --batch 16 --width 20 --negatives "$work/photos"
+      --negative-fraction 0.2 --threads 2 --object-class-weight 2)
+$py scripts/train.py "${det2[@]}" --out "$work/runs/detector2" --epochs 8 --lr 2e-3
+$py scripts/train.py "${det2[@]}" --out "$work/runs/detector2_s2" --epochs 4 --lr 7e-4 --init "$work/runs/detector2/last.pt"
 
 # The graph-conv refinement: 2 epochs, batch 16, lr 1e-3, 1 thread (~8 crops/s here).
 $py scripts/train.py --model refine --data "$work/crops" --out "$work/runs/refine" --epochs 2 --batch 16 --lr 1e-3 --threads 1
@@ -80,6 +84,6 @@ $py scripts/export_onnx.py --checkpoint "$work/runs/msos_mix/last.pt" --out mode
 $py scripts/export_onnx.py --checkpoint "$work/runs/refine/last.pt" --out models/refine.onnx --data-seed $train_seed
 $py scripts/export_onnx.py --checkpoint "$work/runs/nocs_mix/last.pt" --out models/nocs.onnx --data-seed 2,12
 $py scripts/export_onnx.py --checkpoint "$work/runs/detector_ft2/last.pt" --out models/detector.onnx --data-seed $train_seed
-$py scripts/export_onnx.py --checkpoint "$work/runs/detector2_s3/last.pt" --out models/detector2/detector.onnx --data-seed 11
+$py scripts/export_onnx.py --checkpoint "$work/runs/detector2_s2/last.pt" --out models/detector2/detector.onnx --data-seed 3,13
 $msos check-models "$work/synth_val" --split val --models models --json "$work/val_metrics.json"
 sha256sum models/*.onnx models/detector2/detector.onnx

@@ -176,9 +176,9 @@ fn detect_reports_a_bad_image_and_still_writes_the_others() {
 }
 
 /// The held-out negatives (40 real photographs with none of the six classes, never trained on):
-/// the detector/2 model finds 5 objects in them (0.125 per photo, models/README.md); this holds
-/// it under 0.2 per photo, so that a model that starts hallucinating fails. (Issue 11's target
-/// is 0.1; the detector/1 model finds 300, 7.5 per photo.)
+/// the detector/2 model finds 1 object in them (0.025 per photo, models/README.md); this holds
+/// it to issue 11's target, at most 0.1 per photo, so that a model that starts hallucinating
+/// fails. (The detector/1 model finds 300, 7.5 per photo.)
 #[test]
 fn detector2_stays_quiet_on_real_photos_without_the_classes() {
     let detector = DetectorModel::load(runtime(), &detector2_dir().join("detector.onnx")).unwrap();
@@ -198,7 +198,7 @@ fn detector2_stays_quiet_on_real_photos_without_the_classes() {
     let per_photo = total as f64 / photos.len() as f64;
     println!("{} negatives: {total} detections ({per_photo:.3} per photo): {noisy:?}", photos.len());
     assert!(photos.len() >= 30);
-    assert!(per_photo < 0.2, "{per_photo:.3} detections per photo: {noisy:?}");
+    assert!(per_photo <= 0.1, "{per_photo:.3} detections per photo: {noisy:?}");
 }
 
 /// `msos crops --no-instances` writes detector/2 canvases: the frame letterboxed exactly as

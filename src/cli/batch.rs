@@ -131,6 +131,10 @@ pub struct BatchArgs {
     /// the shipped models/).
     #[arg(long, value_name = "DIR")]
     pub models: Option<PathBuf>,
+    /// With --detections model: the detector to use instead of the models folder's
+    /// detector.onnx (e.g. models/detector2/detector.onnx; recorded in batch.json).
+    #[arg(long, value_name = "FILE")]
+    pub detector: Option<PathBuf>,
     /// ONNX Runtime library file or folder (default: ORT_DYLIB_PATH, the project's .ort/,
     /// a python3 onnxruntime package).
     #[arg(long, value_name = "PATH")]
@@ -200,6 +204,7 @@ fn request(args: BatchArgs) -> BatchRequest {
         shape_samples: args.shape_samples,
         refine: !args.no_refine,
         models: args.models,
+        detector: args.detector,
         runtime: RuntimeConfig { library_path: args.ort_lib, threads: None },
     }
 }

@@ -26,7 +26,7 @@ use crate::pipeline::refine::CropProjection;
 use crate::geometry::shape::{shape_metrics, ShapeMetricsConfig};
 use rand::SeedableRng;
 use crate::pipeline::models::default_models_dir;
-use crate::pipeline::predict::{LoadedModels, ModelsRequest};
+use crate::pipeline::predict::{DetectorChoice, LoadedModels, ModelsRequest};
 use crate::pipeline::runtime::RuntimeConfig;
 use crate::pipeline::targets::{depth_from_z_noce, mesh_in_view, radius_from_r_norm};
 use crate::pipeline::training::{instance_sample, SampleConfig};
@@ -62,6 +62,10 @@ pub struct CheckModelsArgs {
     /// Folder with msos.onnx, nocs.onnx, refine.onnx and detector.onnx (default: the shipped models/).
     #[arg(long, value_name = "DIR")]
     pub models: Option<PathBuf>,
+    /// The detector to check instead of the models folder's detector.onnx (e.g.
+    /// models/detector2/detector.onnx).
+    #[arg(long, value_name = "FILE")]
+    pub detector: Option<PathBuf>,
     /// ONNX Runtime library file or folder.
     #[arg(long, value_name = "PATH")]
     pub ort_lib: Option<PathBuf>,
@@ -236,10 +240,10 @@ pub fn run(args: CheckModelsArgs) -> anyhow::Result<super::ExitCode> {
     // The networks (crop sizes and voxel grids checked against each other), refine and detector.
     if args.detector_only {
         let runtime = crate::pipeline::runtime::Runtime::global(&runtime)?;
-        let detector = DetectorModel::load(runtime, &dir.join("detector.onnx"))?;
+        let detector = DetectorModel::load(runtime, &args.detector.clone().unwrap_or_else(|| dir.join("detector.onnx")))?;
         return check_detector(&args, &detector);
     }
-    let models = LoadedModels::load(&ModelsRequest { runtime: &runtime, dir: &dir, refine: true, detector: true })?;
+    let models = LoadedModels::load(&ModelsRequest { runtime: &runtime, dir: &dir, refine: true, detector: DetectorChoice::new(true, args.detector.as_deref()) })?;
     let (msos, nocs) = (&models.networks.msos, &models.networks.nocs);
     let refine = models.networks.refine.as_ref().context("refine.onnx is not loaded")?;
     let detector = models.detector.as_ref().context("detector.onnx is not loaded")?;

@@ -21,7 +21,7 @@ use crate::pipeline::predict::outputs::{output_files, OutputNames, OutputOptions
 use crate::pipeline::predict::rgbod::{assign_depth_points, depth_point_from_map, mark_missing_depth_points, DepthPoint};
 use crate::io::png::{read_depth_png, read_rgb_png};
 use crate::pipeline::predict::{
-    predict_image, DepthMap, ImagePrediction, LoadedModels, ModelsRequest, NocsMap, ObjectStatus, PredictModes, RgbOdOutcome,
+    predict_image, DepthMap, DetectorChoice, ImagePrediction, LoadedModels, ModelsRequest, NocsMap, ObjectStatus, PredictModes, RgbOdOutcome,
 };
 use crate::pipeline::runtime::RuntimeConfig;
 
@@ -145,6 +145,11 @@ pub struct PredictArgs {
     /// the shipped models/).
     #[arg(long, value_name = "DIR")]
     pub models: Option<PathBuf>,
+    /// The detector to use instead of the models folder's detector.onnx. For photographs try
+    /// models/detector2/detector.onnx (detector/2: far fewer objects where there are none,
+    /// lower benchmark AP; models/README.md compares them).
+    #[arg(long, value_name = "FILE", conflicts_with = "detections")]
+    pub detector: Option<PathBuf>,
     /// Detections: msos JSON, COCO results or a COCO annotation file (formats above);
     /// default: run the shipped detector.
     #[arg(long, value_name = "FILE")]
@@ -333,12 +338,15 @@ pub fn run(args: PredictArgs) -> anyhow::Result<ExitCode> {
         runtime: &RuntimeConfig { library_path: args.ort_lib.clone(), threads: None },
         dir: &models_dir,
         refine: !args.no_refine,
-        detector: file_detections.is_none(),
+        detector: DetectorChoice::new(file_detections.is_none(), args.detector.as_deref()),
     })?;
     let start = Instant::now();
     let (detections, detections_source) = match (file_detections, &models.detector) {
         (Some(detections), _) => (detections, args.detections.as_ref().map(|p| p.display().to_string()).unwrap_or_default()),
-        (None, Some(detector)) => (detector.detect(photo.as_raw(), size.width, size.height, &DetectorConfig::default())?, "detector".to_owned()),
+        (None, Some(detector)) => {
+            let source = args.detector.as_ref().map_or_else(|| "detector".to_owned(), |path| format!("detector:{}", path.display()));
+            (detector.detect(photo.as_raw(), size.width, size.height, &DetectorConfig::default())?, source)
+        }
         (None, None) => bail!("the detector is not loaded"),
     };
     let detect_ms = ms_since(start);

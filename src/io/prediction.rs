@@ -3,8 +3,8 @@
 //! # Schema `msos.prediction/1`
 //!
 //! Top level ([`PredictionFile`]): `schema`, `image` (the path as given), `image_size`
-//! `[width, height]`, `intrinsics` `{fx, fy, cx, cy}`, `detections` (`"detector"` or the
-//! detections file), `sparse_depth` (the file or `null`), `depth_source` (`"rendered"`: the pose
+//! `[width, height]`, `intrinsics` `{fx, fy, cx, cy}`, `detections` (`"detector"`, `"detector:FILE"` with
+//! `--detector FILE`, or the detections file), `sparse_depth` (the file or `null`), `depth_source` (`"rendered"`: the pose
 //! is solved against the rendered mesh depth `D_r`; `"observed"`: against the measured depth
 //! map `observed_depth`, the RGB-D NOCS pipeline), `nocs_source` (`"model"`: the NOCS network;
 //! `"gt"`: the given coordinate map `gt_nocs`), `seed`, `outputs` (file names written

@@ -244,3 +244,46 @@ fn detector2_shards_hold_the_inference_letterbox_of_each_frame() {
     }
 }
 
+
+/// `--detector FILE` runs another detector beside the folder's networks: the record names it, it
+/// cannot be combined with a detections file, and `msos batch` takes it with `--detections
+/// model` only and records it in batch.json (a resume with another detector is refused).
+#[test]
+fn predict_and_batch_take_another_detector_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let detector = detector2_dir().join("detector.onnx");
+    let predict = |extra: &[&std::ffi::OsStr]| {
+        msos_bin()
+            .arg("predict")
+            .arg(crate::common::example_path("color.png"))
+            .arg("--intrinsics")
+            .arg(crate::common::example_path("K.json"))
+            .arg("--no-html")
+            .arg("--out")
+            .arg(dir.path().join("out"))
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let run = predict(&["--detector".as_ref(), detector.as_os_str()]);
+    assert!(run.status.code().is_some_and(|c| c == 0 || c == 3), "{}", text(&run));
+    let record: msos::io::prediction::PredictionFile = serde_json::from_slice(&std::fs::read(dir.path().join("out/color.json")).unwrap()).unwrap();
+    assert_eq!(record.detections, format!("detector:{}", detector.display()));
+    assert!(!record.objects.is_empty(), "detector/2 finds the example's objects");
+    let both = predict(&["--detector".as_ref(), detector.as_os_str(), "--detections".as_ref(), crate::common::example_path("detections.json").as_os_str()]);
+    assert_eq!(both.status.code(), Some(2), "{}", text(&both));
+    assert!(text(&both).contains("--detector"), "{}", text(&both));
+
+    let root = crate::batch::synth_set(dir.path(), 1, 1, 41);
+    let detector_arg = detector.to_str().unwrap();
+    let gt = crate::batch::batch(&root, &dir.path().join("gt"), &["--detections", "gt", "--detector", detector_arg]);
+    assert_eq!(gt.status.code(), Some(1), "{}", text(&gt));
+    assert!(text(&gt).contains("only used with --detections model"), "{}", text(&gt));
+    let out = dir.path().join("model");
+    let run = crate::batch::batch(&root, &out, &["--detections", "model", "--detector", detector_arg, "--outputs", "none"]);
+    assert_eq!(run.status.code(), Some(0), "{}", text(&run));
+    let manifest: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("batch.json")).unwrap()).unwrap();
+    assert_eq!(manifest["detector"], detector_arg);
+    let other = crate::batch::batch(&root, &out, &["--detections", "model", "--outputs", "none", "--resume"]);
+    assert_eq!(other.status.code(), Some(1), "the folder's detector differs: {}", text(&other));
+}

@@ -44,7 +44,7 @@ use crate::pipeline::detector::{read_file_detections, Detection, DetectorConfig}
 use crate::pipeline::models::default_models_dir;
 use crate::pipeline::predict::outputs::{output_files, prediction_record, OutputNames, OutputOptions, RunInfo};
 use crate::pipeline::predict::rgbod::mark_missing_depth_points;
-use crate::pipeline::predict::{predict_image, LoadedModels, ModelsRequest, Networks, PredictConfig, PredictModes};
+use crate::pipeline::predict::{predict_image, DetectorChoice, LoadedModels, ModelsRequest, Networks, PredictConfig, PredictModes};
 use crate::pipeline::runtime::RuntimeConfig;
 use crate::pipeline::PipelineError;
 use super::out_dir::{check_out_dir_unchanged, lock_file, lock_out_dir, prepare_out_dir, remove_stale_temporaries, LockKind};
@@ -133,6 +133,8 @@ pub struct BatchRequest {
     pub refine: bool,
     /// `None`: [`default_models_dir`].
     pub models: Option<PathBuf>,
+    /// With [`DetectionsSource::Model`]: the detector file instead of the folder's `detector.onnx`.
+    pub detector: Option<PathBuf>,
     pub runtime: RuntimeConfig,
 }
 
@@ -157,6 +159,8 @@ pub struct BatchConfig {
     pub shape_samples: usize,
     pub refine: bool,
     pub models: PathBuf,
+    /// The detector file instead of `models/detector.onnx` (only with [`DetectionsSource::Model`]).
+    pub detector: Option<PathBuf>,
     pub runtime: RuntimeConfig,
     /// The split's frames after `--limit`, in the split's order.
     pub frames: Vec<FrameId>,
@@ -169,6 +173,11 @@ impl BatchConfig {
             .map_err(context(format!("data set {}", request.root.display())))?;
         let layout = BatchLayout::from(spec.kind);
         let detections = DetectionsSource::parse(&request.detections)?;
+        if let Some(path) = &request.detector
+            && detections != DetectionsSource::Model
+        {
+            return Err(PipelineError::Batch(format!("--detector {} is only used with --detections model", path.display())));
+        }
         let shard = request.shard.as_deref().map(parse_shard).transpose()?;
         let mut frames = list_frames(&spec).map_err(context(format!("listing the frames of split {}", request.split)))?;
         if let Some(limit) = request.limit {
@@ -176,6 +185,7 @@ impl BatchConfig {
         }
         Ok(Self {
             models: request.models.unwrap_or_else(default_models_dir),
+            detector: request.detector,
             root: request.root,
             split: request.split,
             out: request.out,
@@ -216,6 +226,7 @@ impl BatchConfig {
             seed: self.seed,
             shape_samples: self.shape_samples,
             models: self.models.display().to_string(),
+            detector: self.detector.as_ref().map(|p| p.display().to_string()),
         }
     }
 }
@@ -236,6 +247,9 @@ pub(super) struct Manifest {
     seed: u64,
     shape_samples: usize,
     models: String,
+    /// `--detector`; absent from folders written before it existed (and without it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    detector: Option<String>,
 }
 
 const MANIFEST_SCHEMA: &str = "msos.batch/1";
@@ -322,7 +336,7 @@ pub fn run_batch(config: &BatchConfig, on_frame: &(dyn Fn(&FrameId, &FrameOutcom
         runtime: &config.runtime,
         dir: &config.models,
         refine: config.refine,
-        detector: config.detections == DetectionsSource::Model,
+        detector: DetectorChoice::new(config.detections == DetectionsSource::Model, config.detector.as_deref()),
     })?;
     let predict = models.predict_config(config.seed);
     let shared = Shared { config, models, predict };
@@ -679,6 +693,7 @@ mod tests {
             shape_samples: 0,
             refine: true,
             models: None,
+            detector: None,
             runtime: RuntimeConfig::default(),
         };
         let err = BatchConfig::new(request).unwrap_err().to_string();

@@ -124,14 +124,37 @@ impl ShippedNetworks {
 }
 
 /// What a command needs loaded: ONNX Runtime (found by `runtime`) and, from the models folder
-/// `dir`, the shipped networks, with `refine.onnx` when `refine`, and `detector.onnx` when
-/// `detector`.
+/// `dir`, the shipped networks, with `refine.onnx` when `refine`; and the detector `detector`
+/// names ([`DetectorChoice`]).
 #[derive(Debug, Clone, Copy)]
 pub struct ModelsRequest<'a> {
     pub runtime: &'a RuntimeConfig,
     pub dir: &'a Path,
     pub refine: bool,
-    pub detector: bool,
+    pub detector: DetectorChoice<'a>,
+}
+
+/// Which detector a run loads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DetectorChoice<'a> {
+    /// None: the detections come from elsewhere.
+    None,
+    /// The models folder's `detector.onnx`.
+    Folder,
+    /// This file (e.g. `models/detector2/detector.onnx`), whichever models folder the networks
+    /// come from.
+    File(&'a Path),
+}
+
+impl<'a> DetectorChoice<'a> {
+    /// `File(path)` when a file is given, else `Folder`; `None` when `wanted` is false.
+    pub fn new(wanted: bool, file: Option<&'a Path>) -> Self {
+        match (wanted, file) {
+            (false, _) => Self::None,
+            (true, Some(path)) => Self::File(path),
+            (true, None) => Self::Folder,
+        }
+    }
 }
 
 /// ONNX Runtime and the models of a run, loaded once: the one place `msos predict`,
@@ -149,7 +172,11 @@ impl LoadedModels {
     pub fn load(request: &ModelsRequest<'_>) -> Result<Self, PipelineError> {
         let runtime = Runtime::global(request.runtime)?;
         let networks = ShippedNetworks::load(runtime, request.dir, request.refine)?;
-        let detector = if request.detector { Some(DetectorModel::load(runtime, &request.dir.join("detector.onnx"))?) } else { None };
+        let detector = match request.detector {
+            DetectorChoice::None => None,
+            DetectorChoice::Folder => Some(DetectorModel::load(runtime, &request.dir.join("detector.onnx"))?),
+            DetectorChoice::File(path) => Some(DetectorModel::load(runtime, path)?),
+        };
         Ok(Self { runtime, networks, detector })
     }
 

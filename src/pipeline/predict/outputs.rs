@@ -50,7 +50,7 @@ pub struct RunInfo {
     pub intrinsics_source: String,
     /// What the user must know about this run's outputs (a guessed focal length).
     pub warnings: Vec<String>,
-    /// `"detector"` or the detections file.
+    /// `"detector"`, `"detector:FILE"` (another detector file) or the detections file.
     pub detections: String,
     pub sparse_depth: Option<String>,
     /// The observed depth file (recorded with [`super::DepthMode::Observed`]).

@@ -58,9 +58,9 @@ $py scripts/train.py --model detector --data "$work/crops" --out "$work/runs/det
 
 # The detector/2 model (models/detector2/): both looks, synth v2 with real photographs as
 # textures and per-frame focal lengths (seed 13) and v1 (seed 3), plus the photo bank's
-# photographs as pure negatives (none shows the six classes). Two stages, the second run after
-# reading the first's figures (models/README.md): 8 epochs at lr 2e-3, then 4 from those weights
-# at lr 7e-4, the object cells' cross-entropy weighted 2 throughout.
+# photographs as pure negatives (none shows the six classes). Three stages, each run after
+# reading the previous one's figures (models/README.md): 8 epochs at lr 2e-3, then 4 from those
+# weights at lr 7e-4, then 4 at lr 4e-4, the object cells' cross-entropy weighted 2 throughout.
 $msos synth --out "$work/det3/v2" --split train --scenes 900 --frames-per-scene 4 --seed 13 \
   --photos "$work/photos" --focal-px 400:1600
 $msos synth --out "$work/det3/v1" --split train --scenes 480 --frames-per-scene 4 --seed 3 --style v1
@@ -76,6 +76,7 @@ det2=(--model detector2 --data "$work/det3/shards_mix" --batch 16 --width 20 --n
       --negative-fraction 0.2 --threads 2 --object-class-weight 2)
 $py scripts/train.py "${det2[@]}" --out "$work/runs/detector2" --epochs 8 --lr 2e-3
 $py scripts/train.py "${det2[@]}" --out "$work/runs/detector2_s2" --epochs 4 --lr 7e-4 --init "$work/runs/detector2/last.pt"
+$py scripts/train.py "${det2[@]}" --out "$work/runs/detector2_s3" --epochs 4 --lr 4e-4 --init "$work/runs/detector2_s2/last.pt"
 
 # The graph-conv refinement: 2 epochs, batch 16, lr 1e-3, 1 thread (~8 crops/s here).
 $py scripts/train.py --model refine --data "$work/crops" --out "$work/runs/refine" --epochs 2 --batch 16 --lr 1e-3 --threads 1
@@ -84,6 +85,6 @@ $py scripts/export_onnx.py --checkpoint "$work/runs/msos_mix/last.pt" --out mode
 $py scripts/export_onnx.py --checkpoint "$work/runs/refine/last.pt" --out models/refine.onnx --data-seed $train_seed
 $py scripts/export_onnx.py --checkpoint "$work/runs/nocs_mix/last.pt" --out models/nocs.onnx --data-seed 2,12
 $py scripts/export_onnx.py --checkpoint "$work/runs/detector_ft2/last.pt" --out models/detector.onnx --data-seed $train_seed
-$py scripts/export_onnx.py --checkpoint "$work/runs/detector2_s2/last.pt" --out models/detector2/detector.onnx --data-seed 3,13
+$py scripts/export_onnx.py --checkpoint "$work/runs/detector2_s3/last.pt" --out models/detector2/detector.onnx --data-seed 3,13
 $msos check-models "$work/synth_val" --split val --models models --json "$work/val_metrics.json"
 sha256sum models/*.onnx models/detector2/detector.onnx

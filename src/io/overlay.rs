@@ -6,7 +6,9 @@
 //!
 //! Lines are drawn with Bresenham's algorithm after clipping to the image (Liang–Barsky), so a
 //! box far outside the image costs nothing; an edge with an end behind the camera
-//! (`z ≤ 1 cm`) is skipped rather than drawn wrapped around.
+//! (`z ≤ 1 cm`) is skipped rather than drawn wrapped around. Lines and keys grow with the image
+//! ([`stroke_scale`]: ×1 up to about 1500 px on the longer side, ×4 for a 12 MP photo), so they
+//! stay visible when a phone photo is shown reduced.
 
 use image::RgbImage;
 use nalgebra::{Point2, Point3, Similarity3, Vector3};
@@ -16,8 +18,16 @@ use crate::geometry::Intrinsics;
 
 /// Weight of the class colour in a tinted mask pixel.
 const TINT: f32 = 0.45;
-/// Side of the class-key square, pixels.
+/// Side of the class-key square at stroke scale 1, pixels.
 const KEY_SIDE: i64 = 9;
+/// Longer image side per unit of stroke scale, pixels.
+const PIXELS_PER_STROKE: f64 = 1000.0;
+
+/// How much thicker than at 640 × 480 the overlay's lines and keys are drawn: the longer side
+/// over [`PIXELS_PER_STROKE`], rounded, at least 1.
+pub fn stroke_scale(width: u32, height: u32) -> i64 {
+    ((f64::from(width.max(height)) / PIXELS_PER_STROKE).round() as i64).max(1)
+}
 /// Grey of the outline of an object without a pose.
 const GREY: [u8; 3] = [160, 160, 160];
 
@@ -104,22 +114,27 @@ fn draw_segment(image: &mut RgbImage, intrinsics: &Intrinsics, a: &Point3<f64>, 
 /// the image.
 fn draw_key(image: &mut RgbImage, bbox: [f64; 4], color: [u8; 3]) {
     let (w, h) = (i64::from(image.width()), i64::from(image.height()));
-    if w < KEY_SIDE || h < KEY_SIDE || !bbox.iter().all(|v| v.is_finite()) {
+    let scale = stroke_scale(image.width(), image.height());
+    let side = KEY_SIDE * scale;
+    if w < side || h < side || !bbox.iter().all(|v| v.is_finite()) {
         return;
     }
-    let x0 = (bbox[0].round() as i64).clamp(0, w - KEY_SIDE);
-    let y0 = (bbox[1].round() as i64).clamp(0, h - KEY_SIDE);
-    for dy in 0..KEY_SIDE {
-        for dx in 0..KEY_SIDE {
-            let rim = dx == 0 || dy == 0 || dx == KEY_SIDE - 1 || dy == KEY_SIDE - 1;
+    let x0 = (bbox[0].round() as i64).clamp(0, w - side);
+    let y0 = (bbox[1].round() as i64).clamp(0, h - side);
+    for dy in 0..side {
+        for dx in 0..side {
+            let rim = dx < scale || dy < scale || dx >= side - scale || dy >= side - scale;
             image.put_pixel((x0 + dx) as u32, (y0 + dy) as u32, image::Rgb(if rim { [0, 0, 0] } else { color }));
         }
     }
 }
 
-/// Draws a 2-pixel-wide line between image points (pixel-centre coordinates), clipped to the image.
+/// Draws a line between image points (pixel-centre coordinates), clipped to the image: 2 pixels
+/// wide (each point and its right and lower neighbours), or a square brush `2·k` pixels wide at
+/// [`stroke_scale`] `k > 1`.
 pub fn draw_line(image: &mut RgbImage, a: Point2<f64>, b: Point2<f64>, color: [u8; 3]) {
     let (w, h) = (image.width(), image.height());
+    let scale = stroke_scale(w, h);
     if w == 0 || h == 0 {
         return;
     }
@@ -129,10 +144,21 @@ pub fn draw_line(image: &mut RgbImage, a: Point2<f64>, b: Point2<f64>, color: [u
     let (dx, dy) = ((x1 - x).abs(), -(y1 - y).abs());
     let (sx, sy) = (if x < x1 { 1 } else { -1 }, if y < y1 { 1 } else { -1 });
     let mut err = dx + dy;
+    let mut put = |px: i64, py: i64| {
+        if px >= 0 && py >= 0 && px < i64::from(w) && py < i64::from(h) {
+            image.put_pixel(px as u32, py as u32, image::Rgb(color));
+        }
+    };
     let mut plot = |x: i64, y: i64| {
-        for (px, py) in [(x, y), (x + 1, y), (x, y + 1)] {
-            if px >= 0 && py >= 0 && px < i64::from(w) && py < i64::from(h) {
-                image.put_pixel(px as u32, py as u32, image::Rgb(color));
+        if scale == 1 {
+            for (px, py) in [(x, y), (x + 1, y), (x, y + 1)] {
+                put(px, py);
+            }
+        } else {
+            for py in y + 1 - scale..=y + scale {
+                for px in x + 1 - scale..=x + scale {
+                    put(px, py);
+                }
             }
         }
     };
@@ -205,6 +231,18 @@ mod tests {
         draw_line(&mut image, Point2::new(-5.0, -5.0), Point2::new(-1.0, 30.0), [0, 0, 255]);
         draw_line(&mut image, Point2::new(f64::NAN, 1.0), Point2::new(3.0, 3.0), [0, 0, 255]);
         assert_eq!(count(&image, [0, 0, 255]), 0);
+    }
+
+    #[test]
+    fn strokes_grow_with_the_image() {
+        assert_eq!((stroke_scale(640, 480), stroke_scale(1920, 1080), stroke_scale(4032, 3024)), (1, 2, 4));
+        let mut image = RgbImage::new(4032, 3024);
+        draw_line(&mut image, Point2::new(100.0, 100.0), Point2::new(200.0, 100.0), [255, 0, 0]);
+        // 101 points, each an 8 × 8 square: 108 columns by 8 rows.
+        assert_eq!(count(&image, [255, 0, 0]), 108 * 8);
+        let mut image = RgbImage::new(4032, 3024);
+        draw_key(&mut image, [10.0, 10.0, 50.0, 50.0], [0, 0, 255]);
+        assert_eq!(count(&image, [0, 0, 255]), 28 * 28, "36 px square, 4 px black rim");
     }
 
     #[test]

@@ -57,14 +57,16 @@ pub(super) fn lock_out_dir(out: &Path, shard: Option<(usize, usize)>) -> Result<
 }
 
 /// Removes the temporaries ([`crate::io::atomic::temporary_owner`]) that killed runs left in
-/// the output folder (`frames/<scene>/`, `records/<scene>/` and the folder itself). A whole-split
+/// the output folder (`frames/<scene>/`, `records/<scene>/`, `plots/` and the folder itself). A whole-split
 /// run holds the folder alone and removes them all; a shard removes only those of processes that
 /// are gone (told by `/proc/<pid>`; where there is no `/proc`, none), since other shards may be
 /// writing theirs. Best effort: a temporary that cannot be removed is harmless.
 pub(super) fn remove_stale_temporaries(out: &Path, alone: bool) {
     let proc_fs = Path::new("/proc/self").exists();
     let stale = |pid: u32| alone || (proc_fs && !Path::new("/proc").join(pid.to_string()).exists());
-    let mut folders = vec![out.to_path_buf()];
+    // The folder itself (results.jsonl, summaries, index.html), the index's plots, and every
+    // scene folder of frames/ and records/.
+    let mut folders = vec![out.to_path_buf(), out.join(super::index::PLOTS_DIR)];
     for sub in ["frames", "records"] {
         folders.extend(std::fs::read_dir(out.join(sub)).into_iter().flatten().flatten().map(|e| e.path()).filter(|p| p.is_dir()));
     }
@@ -128,4 +130,29 @@ pub(super) fn prepare_out_dir(out: &Path, manifest: &Manifest) -> Result<(), Pip
         write_atomic(&path, json.as_bytes()).map_err(context(format!("the output folder {} is not writable", out.display())))?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A killed run can leave a temporary wherever it writes: beside the records, the frames'
+    /// outputs, the folder's own files and the index's plots. A run alone removes them all and
+    /// nothing else.
+    #[test]
+    fn stale_temporaries_go_from_every_folder_a_run_writes() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path();
+        let places = ["records/00000", "frames/00000", ".", "plots"];
+        for place in places {
+            std::fs::create_dir_all(out.join(place)).unwrap();
+            std::fs::write(out.join(place).join(".a.json.tmp.4242"), b"half").unwrap();
+            std::fs::write(out.join(place).join("keep.json"), b"{}").unwrap();
+        }
+        remove_stale_temporaries(out, true);
+        for place in places {
+            assert!(!out.join(place).join(".a.json.tmp.4242").exists(), "{place}: the temporary is left");
+            assert!(out.join(place).join("keep.json").exists(), "{place}: a file that is not a temporary went");
+        }
+    }
 }

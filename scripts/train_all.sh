@@ -21,6 +21,21 @@ bash scripts/setup.sh
 cargo build --release --locked
 msos=target/release/msos
 
+# mix_shards PREFIX OUT DIR_v1 DIR_v2: one folder of both sets' PREFIX_*.safetensors shards
+# (symlinks, renamed PREFIX_v1_* and PREFIX_v2_*) for one training run, with the v2 set's meta.json.
+mix_shards() {
+  local prefix=$1 out=$2
+  mkdir -p "$out"
+  for dir in "$3" "$4"; do
+    local set=v1
+    [[ $dir == "$4" ]] && set=v2
+    for f in "$dir/${prefix}"_*.safetensors; do
+      ln -sf "$(realpath "$f")" "$out/${prefix}_${set}_$(basename "$f" | sed "s/^${prefix}_//")"
+    done
+  done
+  cp "$4/meta.json" "$out/meta.json"
+}
+
 $msos synth --out "$work/synth_train" --split train --scenes "$scenes" --frames-per-scene "$frames" --seed $train_seed --style v1
 $msos synth --out "$work/synth_val" --split val --scenes "$val_scenes" --frames-per-scene 4 --seed $val_seed --style v1
 $msos crops "$work/synth_train" --split train --out "$work/crops" --size 96 --detector v1
@@ -38,13 +53,7 @@ $msos synth --out "$work/t12/v2" --split train --scenes 1500 --frames-per-scene 
   --photos "$work/photos" --focal-px 400:1600
 $msos crops "$work/t12/v2" --split train --out "$work/t12/crops_v2" --size 96 --detector none
 $msos crops "$work/synth_train2" --split train --out "$work/t12/crops_v1" --size 96 --detector none
-mkdir -p "$work/t12/crops_mix"
-for set in v1 v2; do
-  for f in "$work/t12/crops_$set"/crops_*.safetensors; do
-    ln -sf "$(realpath "$f")" "$work/t12/crops_mix/crops_${set}_$(basename "$f" | sed 's/^crops_//')"
-  done
-done
-cp "$work/t12/crops_v2/meta.json" "$work/t12/crops_mix/meta.json"
+mix_shards crops "$work/t12/crops_mix" "$work/t12/crops_v1" "$work/t12/crops_v2"
 $py scripts/train.py --model msos --data "$work/t12/crops_mix" --out "$work/runs/msos_mix" --epochs 6 --lr 2e-3 --threads 1 &
 $py scripts/train.py --model nocs --data "$work/t12/crops_mix" --out "$work/runs/nocs_mix" --epochs 6 --lr 2e-3 --threads 1 &
 wait
@@ -64,14 +73,10 @@ $py scripts/train.py --model detector --data "$work/crops" --out "$work/runs/det
 $msos synth --out "$work/det3/v2" --split train --scenes 900 --frames-per-scene 4 --seed 13 \
   --photos "$work/photos" --focal-px 400:1600
 $msos synth --out "$work/det3/v1" --split train --scenes 480 --frames-per-scene 4 --seed 3 --style v1
-mkdir -p "$work/det3/shards_mix"
 for set in v1 v2; do
   $msos crops "$work/det3/$set" --split train --out "$work/det3/shards_$set" --no-instances
-  for f in "$work/det3/shards_$set"/detector2_*.safetensors; do
-    ln -sf "$(realpath "$f")" "$work/det3/shards_mix/detector2_${set}_$(basename "$f" | sed 's/^detector2_//')"
-  done
 done
-cp "$work/det3/shards_v2/meta.json" "$work/det3/shards_mix/meta.json"
+mix_shards detector2 "$work/det3/shards_mix" "$work/det3/shards_v1" "$work/det3/shards_v2"
 det2=(--model detector2 --data "$work/det3/shards_mix" --batch 16 --width 20 --negatives "$work/photos"
       --negative-fraction 0.2 --threads 2 --object-class-weight 2)
 $py scripts/train.py "${det2[@]}" --out "$work/runs/detector2" --epochs 8 --lr 2e-3

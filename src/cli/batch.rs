@@ -8,7 +8,8 @@ use super::predict::{DepthArg, NocsArg};
 use super::progress::progress_bar;
 use super::ExitCode;
 use crate::pipeline::batch::index::INDEX_FILE;
-use crate::pipeline::batch::run::{run_batch, BatchConfig, BatchLayout, BatchOutputs, BatchRequest, BatchSummary, FrameOutcome};
+use crate::dataset::DatasetKind;
+use crate::pipeline::batch::run::{run_batch, BatchConfig, BatchOutputs, BatchRequest, BatchSummary, FrameOutcome};
 use crate::pipeline::runtime::RuntimeConfig;
 
 /// Run msos predict over a split of a NOCS-layout data set and write benchmark records.
@@ -158,19 +159,13 @@ pub enum OutputsArg {
     None,
 }
 
-impl From<LayoutArg> for BatchLayout {
+impl From<LayoutArg> for DatasetKind {
     fn from(arg: LayoutArg) -> Self {
         match arg {
             LayoutArg::Synth => Self::Synth,
             LayoutArg::Camera25 => Self::Camera25,
             LayoutArg::Real275 => Self::Real275,
         }
-    }
-}
-
-impl From<LayoutArg> for crate::dataset::DatasetKind {
-    fn from(arg: LayoutArg) -> Self {
-        BatchLayout::from(arg).into()
     }
 }
 
@@ -191,7 +186,7 @@ fn request(args: BatchArgs) -> BatchRequest {
         root: args.root,
         split: args.split,
         out: args.out,
-        layout: args.layout.map(BatchLayout::from),
+        layout: args.layout.map(DatasetKind::from),
         detections: args.detections,
         observed_depth: args.depth == DepthArg::Observed,
         gt_nocs: args.nocs == NocsArg::Gt,

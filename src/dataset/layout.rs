@@ -15,8 +15,11 @@ use super::DatasetError;
 use crate::geometry::Intrinsics;
 use crate::io::intrinsics::read_intrinsics_json;
 
-/// Which data set a split belongs to: decides the intrinsics preset and the GT file names.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// Which data set a split belongs to: decides the intrinsics preset, the GT file names and the
+/// meshes' conventions. Serialised lowercase (`"camera25"`, `"real275"`, `"synth"`), as
+/// `msos batch` records it in `batch.json`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum DatasetKind {
     Camera25,
     Real275,

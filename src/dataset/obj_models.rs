@@ -43,7 +43,8 @@ pub fn model_mesh_path(spec: &DatasetSpec, instance: &FrameInstance) -> Result<P
     })
 }
 
-fn read_obj(path: &Path) -> Result<TriMesh, DatasetError> {
+/// An OBJ file's mesh as written (no change of frame); errors name the file.
+pub fn read_obj_file(path: &Path) -> Result<TriMesh, DatasetError> {
     let text = std::fs::read_to_string(path).map_err(|source| DatasetError::Read { path: path.to_path_buf(), source })?;
     parse_obj(&text).map_err(|source| DatasetError::Geometry { path: path.to_path_buf(), source })
 }
@@ -68,7 +69,7 @@ fn read_extents(path: &Path) -> Result<[f64; 3], DatasetError> {
 /// The GT mesh of `instance` in the NOCS object frame (see the module docs).
 pub fn read_model_mesh(spec: &DatasetSpec, instance: &FrameInstance) -> Result<TriMesh, DatasetError> {
     let path = model_mesh_path(spec, instance)?;
-    let mesh = read_obj(&path)?;
+    let mesh = read_obj_file(&path)?;
     let geometry = |source| DatasetError::Geometry { path: path.clone(), source };
     match spec.kind {
         DatasetKind::Synth => Ok(mesh),
@@ -120,15 +121,6 @@ mod tests {
         TriMesh::new(positions, triangles).unwrap()
     }
 
-    fn signed_volume(mesh: &TriMesh) -> f64 {
-        (0..mesh.triangles().len())
-            .map(|t| {
-                let [a, b, c] = mesh.triangle_points(t);
-                a.coords.dot(&b.coords.cross(&c.coords)) / 6.0
-            })
-            .sum()
-    }
-
     #[test]
     fn camera25_meshes_get_their_z_negated_and_stay_outward() {
         let dir = tempfile::tempdir().unwrap();
@@ -141,7 +133,7 @@ mod tests {
         for (a, b) in read.positions().iter().zip(mesh.positions()) {
             assert_eq!((a.x, a.y, a.z), (b.x, b.y, -b.z));
         }
-        assert!(signed_volume(&mesh) > 0.0 && (signed_volume(&read) - signed_volume(&mesh)).abs() < 1e-12, "outward faces stay outward");
+        assert!(mesh.signed_volume() > 0.0 && (read.signed_volume() - mesh.signed_volume()).abs() < 1e-12, "outward faces stay outward");
 
         // Not unit-diagonal, no synset, no file: errors that name the file.
         std::fs::write(&path, write_obj(&cuboid(2.0, 2.0, 2.0, 0.0))).unwrap();

@@ -87,9 +87,7 @@ pub fn obj_model_path(root: &Path, split: &str, model: &str) -> PathBuf {
 
 /// Reads a synth model's mesh (in the NOCS frame) from [`obj_model_path`].
 pub fn read_obj_model(root: &Path, split: &str, model: &str) -> Result<TriMesh, DatasetError> {
-    let path = obj_model_path(root, split, model);
-    let text = std::fs::read_to_string(&path).map_err(|source| DatasetError::Read { path: path.clone(), source })?;
-    crate::geometry::obj::parse_obj(&text).map_err(|source| DatasetError::Geometry { path, source })
+    super::obj_models::read_obj_file(&obj_model_path(root, split, model))
 }
 
 /// Writes a mesh (in the NOCS frame) as OBJ to [`obj_model_path`], creating the folder.

@@ -193,15 +193,6 @@ mod tests {
         uses
     }
 
-    /// Signed volume by the divergence theorem: positive for outward orientation.
-    fn signed_volume(mesh: &TriMesh) -> f64 {
-        (0..mesh.triangles().len())
-            .map(|t| {
-                let [a, b, c] = mesh.triangle_points(t);
-                a.coords.dot(&b.coords.cross(&c.coords)) / 6.0
-            })
-            .sum()
-    }
 
     /// Closed, oriented 2-manifold of genus 0 with the grid's volume.
     fn assert_closed_sphere_like(mesh: &TriMesh, grid: &VoxelGrid) {
@@ -210,7 +201,7 @@ mod tests {
         let (v, e, f) = (mesh.positions().len() as i64, uses.len() as i64, mesh.triangles().len() as i64);
         assert_eq!(v - e + f, 2, "Euler characteristic of V={v} E={e} F={f}");
         let expected = grid.count() as f64 * grid.voxel_size().powi(3);
-        assert!((signed_volume(mesh) - expected).abs() < 1e-9 * expected.max(1e-12));
+        assert!((mesh.signed_volume() - expected).abs() < 1e-9 * expected.max(1e-12));
     }
 
     #[test]
@@ -290,7 +281,7 @@ mod tests {
             // is used equally often in both directions.
             assert!(edge_uses(&mesh).values().all(|&(a, b)| a == b && a > 0), "seed {seed}");
             let expected = blob.count() as f64 * blob.voxel_size().powi(3);
-            assert!((signed_volume(&mesh) - expected).abs() < 1e-9, "seed {seed}");
+            assert!((mesh.signed_volume() - expected).abs() < 1e-9, "seed {seed}");
             let back = voxelize(&mesh, VoxelGrid::unit_cube(n).unwrap()).unwrap();
             assert_eq!(back, blob, "seed {seed}: {} vs {} voxels", back.count(), blob.count());
         }
@@ -380,7 +371,7 @@ mod tests {
                 assert!(seen.iter().all(|s| *s), "seed {seed}: vertex {v} is a pinch point");
             }
             let expected = g.count() as f64 * g.voxel_size().powi(3);
-            assert!((signed_volume(&mesh) - expected).abs() < 1e-9, "seed {seed}");
+            assert!((mesh.signed_volume() - expected).abs() < 1e-9, "seed {seed}");
         }
     }
 }

@@ -104,6 +104,16 @@ impl TriMesh {
         (0..self.triangles.len()).map(|t| 0.5 * self.scaled_normal(t).norm()).sum()
     }
 
+    /// Signed volume enclosed (divergence theorem): positive for a closed mesh oriented outward.
+    pub fn signed_volume(&self) -> f64 {
+        (0..self.triangles.len())
+            .map(|t| {
+                let [a, b, c] = self.triangle_points(t);
+                a.coords.dot(&b.coords.cross(&c.coords)) / 6.0
+            })
+            .sum()
+    }
+
     /// Axis-aligned bounding box `(min, max)` of the vertices (also those on no triangle);
     /// `None` for a mesh without vertices.
     pub fn bounding_box(&self) -> Option<(Point3<f64>, Point3<f64>)> {

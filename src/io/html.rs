@@ -184,23 +184,13 @@ pub fn scene_page_html(page: &ScenePage<'_>) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::io::prediction::{IntrinsicsRecord, OutputsRecord, RgbOdRecord};
+    use crate::io::prediction::{test_failed_object, test_file, OutputsRecord};
 
     fn record(objects: Vec<ObjectRecord>) -> PredictionFile {
         PredictionFile {
-            schema: "msos.prediction/1".into(),
             image: "a <b>&\"c\".png".into(),
-            image_size: [640, 480],
-            intrinsics: IntrinsicsRecord { fx: 500.0, fy: 500.0, cx: 320.0, cy: 240.0 },
             intrinsics_source: "file".into(),
             warnings: vec!["focal length guessed </script>".into()],
-            detections: "detector".into(),
-            sparse_depth: None,
-            depth_source: "rendered".into(),
-            observed_depth: None,
-            nocs_source: "model".into(),
-            gt_nocs: None,
-            seed: 0,
             outputs: OutputsRecord {
                 json: "a.json".into(),
                 scene_glb: "a_scene.glb".into(),
@@ -209,41 +199,12 @@ mod tests {
                 object_glbs: vec![],
                 html: None,
             },
-            timings_ms: Default::default(),
-            objects,
+            ..test_file(objects)
         }
     }
 
     fn failed_object() -> ObjectRecord {
-        ObjectRecord {
-            index: 0,
-            status: StatusRecord::Failed,
-            failed_stage: Some("pose".into()),
-            reason: Some("RANSAC found < 3 inliers </script><b>".into()),
-            category: "mug".into(),
-            class_id: 6,
-            score: 0.5,
-            bbox: [1.0, 2.0, 3.0, 4.0],
-            mask_area_px: 10,
-            z_noce: None,
-            r_norm: None,
-            tau: None,
-            network_depth_m: None,
-            network_radius_m: None,
-            mesh_refined: None,
-            depth_m: Some(0.8),
-            radius_m: None,
-            center_m: None,
-            camera_from_object: None,
-            size_m: None,
-            rt: None,
-            scales: None,
-            correspondences: None,
-            inliers: None,
-            rgb_od: RgbOdRecord::default(),
-            mesh_glb: None,
-            timings_ms: Default::default(),
-        }
+        ObjectRecord { mask_area_px: 10, depth_m: Some(0.8), ..test_failed_object("pose", "RANSAC found < 3 inliers </script><b>") }
     }
 
     #[test]

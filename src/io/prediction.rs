@@ -186,65 +186,84 @@ pub fn prediction_json(file: &PredictionFile) -> Result<String, serde_json::Erro
     })
 }
 
+/// A file of `objects` as `msos predict` writes for `color.png` (640 × 480, CAMERA25's K, the
+/// detector, RGB), for tests of what reads or shows records.
+#[cfg(test)]
+pub(crate) fn test_file(objects: Vec<ObjectRecord>) -> PredictionFile {
+    PredictionFile {
+        schema: SCHEMA.into(),
+        image: "color.png".into(),
+        image_size: [640, 480],
+        intrinsics: IntrinsicsRecord { fx: 577.5, fy: 577.5, cx: 319.5, cy: 239.5 },
+        intrinsics_source: "guessed".into(),
+        warnings: vec![],
+        detections: "detector".into(),
+        sparse_depth: None,
+        depth_source: "rendered".into(),
+        observed_depth: None,
+        nocs_source: "model".into(),
+        gt_nocs: None,
+        seed: 0,
+        outputs: OutputsRecord {
+            json: "color.json".into(),
+            scene_glb: "color_scene.glb".into(),
+            depth_png: "color_depth.png".into(),
+            overlay_png: "color_overlay.png".into(),
+            object_glbs: vec![],
+            html: None,
+        },
+        timings_ms: BTreeMap::new(),
+        objects,
+    }
+}
+
+/// Object 0, a mug that failed at `stage` for `reason`: no pose, nothing lifted.
+#[cfg(test)]
+pub(crate) fn test_failed_object(stage: &str, reason: &str) -> ObjectRecord {
+    ObjectRecord {
+        index: 0,
+        status: StatusRecord::Failed,
+        failed_stage: Some(stage.into()),
+        reason: Some(reason.into()),
+        category: "mug".into(),
+        class_id: 6,
+        score: 0.5,
+        bbox: [1.0, 2.0, 3.0, 4.0],
+        mask_area_px: 0,
+        z_noce: None,
+        r_norm: None,
+        tau: None,
+        network_depth_m: None,
+        network_radius_m: None,
+        mesh_refined: None,
+        depth_m: None,
+        radius_m: None,
+        center_m: None,
+        camera_from_object: None,
+        size_m: None,
+        rt: None,
+        scales: None,
+        correspondences: None,
+        inliers: None,
+        rgb_od: RgbOdRecord::default(),
+        mesh_glb: None,
+        timings_ms: BTreeMap::new(),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
     fn round_trips_and_failed_objects_have_null_poses() {
-        let failed = ObjectRecord {
-            index: 1,
-            status: StatusRecord::Failed,
-            failed_stage: Some("input".into()),
-            reason: Some("empty mask".into()),
-            category: "mug".into(),
-            class_id: 6,
-            score: 0.5,
-            bbox: [1.0, 2.0, 3.0, 4.0],
-            mask_area_px: 0,
-            z_noce: None,
-            r_norm: None,
-            tau: None,
-            network_depth_m: None,
-            network_radius_m: None,
-            mesh_refined: None,
-            depth_m: None,
-            radius_m: None,
-            center_m: None,
-            camera_from_object: None,
-            size_m: None,
-            rt: None,
-            scales: None,
-            correspondences: None,
-            inliers: None,
-            rgb_od: RgbOdRecord::default(),
-            mesh_glb: None,
-            timings_ms: BTreeMap::new(),
-        };
         let file = PredictionFile {
-            schema: SCHEMA.into(),
-            image: "color.png".into(),
-            image_size: [640, 480],
-            intrinsics: IntrinsicsRecord { fx: 577.5, fy: 577.5, cx: 319.5, cy: 239.5 },
-            intrinsics_source: "guessed".into(),
             warnings: vec!["a guessed focal length".into()],
-            detections: "detector".into(),
-            sparse_depth: None,
             depth_source: "observed".into(),
             observed_depth: Some("depth.png".into()),
-            nocs_source: "model".into(),
-            gt_nocs: None,
             seed: 7,
-            outputs: OutputsRecord {
-                json: "color.json".into(),
-                scene_glb: "color_scene.glb".into(),
-                depth_png: "color_depth.png".into(),
-                overlay_png: "color_overlay.png".into(),
-                object_glbs: vec![],
-                html: None,
-            },
             timings_ms: BTreeMap::from([("total".to_owned(), 12.5)]),
-            objects: vec![failed],
+            ..test_file(vec![ObjectRecord { index: 1, ..test_failed_object("input", "empty mask") }])
         };
         let text = prediction_json(&file).unwrap();
         let value: serde_json::Value = serde_json::from_str(&text).unwrap();

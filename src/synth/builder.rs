@@ -440,16 +440,6 @@ pub fn check_watertight(mesh: &TriMesh) -> Result<(), String> {
     Ok(())
 }
 
-/// Signed volume enclosed by a closed mesh (positive when oriented outward).
-pub fn signed_volume(mesh: &TriMesh) -> f64 {
-    (0..mesh.triangles().len())
-        .map(|t| {
-            let [a, b, c] = mesh.triangle_points(t);
-            a.coords.dot(&b.coords.cross(&c.coords)) / 6.0
-        })
-        .sum()
-}
-
 /// Helpers of the v2 shape families ([`super::families`], [`super::clutter`]), which build in
 /// metres and deform solids of revolution.
 impl MeshBuilder {
@@ -504,7 +494,7 @@ mod tests {
         assert!(d < 1e-12, "{}", m.extents);
         let diag = 2.0 * 3f64.sqrt();
         let expected = std::f64::consts::PI * 2.0 / diag.powi(3);
-        let v = signed_volume(&m.mesh);
+        let v = m.mesh.signed_volume();
         assert!((v - expected).abs() / expected < 1e-3, "{v} vs {expected}");
         assert_eq!(m.parts.len(), m.mesh.triangles().len());
     }
@@ -525,12 +515,12 @@ mod tests {
         let m = b.build(None).unwrap();
         assert_eq!(m.closed_parts, 3);
         check_watertight(&m.mesh).unwrap();
-        assert!(signed_volume(&m.mesh) > 0.0);
+        assert!(m.mesh.signed_volume() > 0.0);
         // Torus section 0.5 x 0.5 at mean radius 1.25: volume 2π·1.25·0.25 (polygonal: a bit less).
         let mut t = MeshBuilder::new();
         t.revolve(&ring, &[Part::Body; 4], 512, &Isometry3::identity()).unwrap();
         let (pos, tri) = (t.positions.clone(), t.triangles.clone());
-        let v = signed_volume(&TriMesh::new(pos, tri).unwrap());
+        let v = TriMesh::new(pos, tri).unwrap().signed_volume();
         let expected = std::f64::consts::TAU * 1.25 * 0.25;
         assert!((v - expected).abs() / expected < 1e-3, "{v} vs {expected}");
     }

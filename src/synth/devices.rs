@@ -267,7 +267,7 @@ pub(crate) fn lid_opening_deg(m: &SynthMesh) -> (f64, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::synth::builder::{check_watertight, signed_volume};
+    use crate::synth::builder::check_watertight;
     use rand::SeedableRng;
 
     #[test]
@@ -277,7 +277,7 @@ mod tests {
             for m in [laptop(&mut rng), camera(&mut rng), distractor(&mut rng)] {
                 let m = m.unwrap();
                 check_watertight(&m.mesh).unwrap();
-                assert!(signed_volume(&m.mesh) > 0.0);
+                assert!(m.mesh.signed_volume() > 0.0);
                 assert!((m.extents.norm() - 1.0).abs() < 1e-12);
                 assert!(m.mesh.triangles().len() < 5000);
             }

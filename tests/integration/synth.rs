@@ -9,7 +9,7 @@ use std::path::Path;
 use msos::dataset::{Category, DatasetError, DatasetSpec, FrameId, ReadOptions, decode_nocs, list_frames, read_frame};
 use msos::geometry::similarity::umeyama;
 use msos::geometry::{Intrinsics, TriMesh};
-use msos::synth::builder::{check_watertight, signed_volume};
+use msos::synth::builder::check_watertight;
 use msos::synth::generate::{SynthConfig, frame_records, generate, make_frame, make_scene};
 use msos::synth::shape;
 use nalgebra::{Point2, Point3, Similarity3};
@@ -206,7 +206,7 @@ fn synth_category_meshes_are_watertight_and_normalised() {
             let m = shape(kind, &mut rng).unwrap();
             assert_eq!(m.category, kind);
             check_watertight(&m.mesh).unwrap_or_else(|e| panic!("{kind:?}: {e}"));
-            assert!(signed_volume(&m.mesh) > 0.0, "{kind:?} is inside out");
+            assert!(m.mesh.signed_volume() > 0.0, "{kind:?} is inside out");
             let (lo, hi) = m.mesh.bounding_box().unwrap();
             assert!(((hi - lo).norm() - 1.0).abs() < 1e-12, "{kind:?}: diagonal {}", (hi - lo).norm());
             assert!((lo.coords + hi.coords).norm() < 1e-12, "{kind:?} is not centred");

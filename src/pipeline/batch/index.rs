@@ -32,17 +32,18 @@ pub struct IndexInputs<'a> {
     pub summary: &'a BatchSummary,
     /// `batch.json`'s settings as one line (what was run).
     pub settings: &'a str,
-    /// The records of `results.jsonl`, in its order, with their frames.
-    pub records: &'a [(FrameId, ImageRecord)],
+    /// The records of `results.jsonl`, in its order.
+    pub records: &'a [ImageRecord],
+    /// The frame of each record.
+    pub frames: &'a [FrameId],
 }
 
 /// Evaluates the records, draws the plots into `out/plots/` and writes `out/index.html`.
 pub fn write_index(out: &Path, inputs: &IndexInputs<'_>) -> Result<(), PipelineError> {
-    let records: Vec<ImageRecord> = inputs.records.iter().map(|(_, r)| r.clone()).collect();
-    let evaluation = if records.is_empty() {
+    let evaluation = if inputs.records.is_empty() {
         Err("no frame has a record yet".to_owned())
     } else {
-        evaluate(&records, &EvalConfig::with_mode(IouMode::Legacy)).map_err(|err| err.to_string())
+        evaluate(inputs.records, &EvalConfig::with_mode(IouMode::Legacy)).map_err(|err| err.to_string())
     };
     let plots = match &evaluation {
         Ok(result) => write_plots(result, &out.join(PLOTS_DIR), &PlotConfig::default())
@@ -106,7 +107,7 @@ fn index_html(out: &Path, inputs: &IndexInputs<'_>, table: Result<String, String
         }
     }
     html.push_str("<h2>Frames</h2>\n<table>\n<thead><tr><th>frame</th><th>GT objects</th><th>predictions with a pose</th><th>outputs</th></tr></thead>\n<tbody>\n");
-    for (id, record) in inputs.records {
+    for (id, record) in inputs.frames.iter().zip(inputs.records) {
         let frame_dir = Path::new("frames").join(&id.scene);
         let links: Vec<String> = [(format!("{}.html", id.frame), "page"), (format!("{}_overlay.png", id.frame), "overlay"), (format!("{}.json", id.frame), "json")]
             .into_iter()
@@ -137,7 +138,7 @@ mod tests {
     fn a_run_without_records_says_why_there_is_no_table() {
         let dir = tempfile::tempdir().unwrap();
         let summary = BatchSummary::for_tests(3, 0, 3);
-        write_index(dir.path(), &IndexInputs { summary: &summary, settings: "{\"split\":\"<val>\"}", records: &[] }).unwrap();
+        write_index(dir.path(), &IndexInputs { summary: &summary, settings: "{\"split\":\"<val>\"}", records: &[], frames: &[] }).unwrap();
         let html = std::fs::read_to_string(dir.path().join(INDEX_FILE)).unwrap();
         assert!(html.contains("not evaluated: no frame has a record yet"), "{html}");
         assert!(html.contains("no plots: no frame has a record yet"));

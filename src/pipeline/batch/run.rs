@@ -49,15 +49,6 @@ use crate::pipeline::runtime::RuntimeConfig;
 use crate::pipeline::PipelineError;
 use super::out_dir::{check_out_dir_unchanged, lock_file, lock_out_dir, prepare_out_dir, remove_stale_temporaries, LockKind};
 
-/// The data set's layout.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum BatchLayout {
-    Synth,
-    Camera25,
-    Real275,
-}
-
 /// Which per-frame outputs to write besides the record.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum BatchOutputs {
@@ -115,7 +106,7 @@ pub struct BatchRequest {
     pub split: String,
     pub out: PathBuf,
     /// `None`: found from what `root` holds.
-    pub layout: Option<BatchLayout>,
+    pub layout: Option<DatasetKind>,
     /// `gt`, `model` or a folder.
     pub detections: String,
     /// Solve the pose against the frame's depth.
@@ -138,14 +129,13 @@ pub struct BatchRequest {
     pub runtime: RuntimeConfig,
 }
 
-/// A batch run's validated settings: the layout is known, the split's frames are listed, the
-/// detections source and shard are parsed.
+/// A batch run's validated settings: the layout is known (`spec.kind`), the split's frames are
+/// listed, the detections source and shard are parsed.
 #[derive(Debug, Clone)]
 pub struct BatchConfig {
     pub root: PathBuf,
     pub split: String,
     pub out: PathBuf,
-    pub layout: BatchLayout,
     pub spec: DatasetSpec,
     pub detections: DetectionsSource,
     pub observed_depth: bool,
@@ -169,9 +159,8 @@ pub struct BatchConfig {
 impl BatchConfig {
     /// Checks a request and lists its frames. Errors name the flag or the folder at fault.
     pub fn new(request: BatchRequest) -> Result<Self, PipelineError> {
-        let spec = DatasetSpec::open(&request.root, &request.split, request.layout.map(DatasetKind::from))
+        let spec = DatasetSpec::open(&request.root, &request.split, request.layout)
             .map_err(context(format!("data set {}", request.root.display())))?;
-        let layout = BatchLayout::from(spec.kind);
         let detections = DetectionsSource::parse(&request.detections)?;
         if let Some(path) = &request.detector
             && detections != DetectionsSource::Model
@@ -189,7 +178,6 @@ impl BatchConfig {
             root: request.root,
             split: request.split,
             out: request.out,
-            layout,
             spec,
             detections,
             observed_depth: request.observed_depth,
@@ -216,7 +204,7 @@ impl BatchConfig {
         Manifest {
             schema: MANIFEST_SCHEMA.to_owned(),
             root: self.root.display().to_string(),
-            layout: self.layout,
+            layout: self.spec.kind,
             split: self.split.clone(),
             detections: self.detections.describe(),
             depth: if self.observed_depth { "observed" } else { "rendered" }.to_owned(),
@@ -237,7 +225,7 @@ impl BatchConfig {
 pub(super) struct Manifest {
     schema: String,
     root: String,
-    layout: BatchLayout,
+    layout: DatasetKind,
     split: String,
     detections: String,
     depth: String,
@@ -273,26 +261,6 @@ fn parse_shard(text: &str) -> Result<(usize, usize), PipelineError> {
     match parsed {
         Some((i, n)) if n >= 1 && i < n => Ok((i, n)),
         _ => Err(PipelineError::Batch(format!("--shard {text}: expected i/n with 0 ≤ i < n, e.g. 0/4"))),
-    }
-}
-
-impl From<BatchLayout> for DatasetKind {
-    fn from(layout: BatchLayout) -> Self {
-        match layout {
-            BatchLayout::Synth => Self::Synth,
-            BatchLayout::Camera25 => Self::Camera25,
-            BatchLayout::Real275 => Self::Real275,
-        }
-    }
-}
-
-impl From<DatasetKind> for BatchLayout {
-    fn from(kind: DatasetKind) -> Self {
-        match kind {
-            DatasetKind::Synth => Self::Synth,
-            DatasetKind::Camera25 => Self::Camera25,
-            DatasetKind::Real275 => Self::Real275,
-        }
     }
 }
 
@@ -382,13 +350,13 @@ pub fn run_batch(config: &BatchConfig, on_frame: &(dyn Fn(&FrameId, &FrameOutcom
     // One run at a time rebuilds results.jsonl and index.html (shards end in any order; the last
     // one's files hold every record).
     let _gathering = lock_file(&config.out.join(".msos-gather.lock"), LockKind::ExclusiveWait)?;
-    let records = gather_results(&config.out, &frames_for_results(&config.spec, &config.frames))?;
+    let (frames, records) = gather_results(&config.out, &frames_for_results(&config.spec, &config.frames))?;
     let summary = BatchSummary::new(&mine, &outcomes, seconds, records.len(), config.shard);
     let path = config.out.join(summary.file_name());
     let json = serde_json::to_string_pretty(&summary).map_err(|err| PipelineError::Batch(format!("cannot encode the summary: {err}")))? + "\n";
     write_atomic(&path, json.as_bytes()).map_err(context(format!("cannot write {}", path.display())))?;
     let settings = serde_json::to_string(&config.manifest()).map_err(|err| PipelineError::Batch(format!("cannot encode the settings: {err}")))?;
-    write_index(&config.out, &IndexInputs { summary: &summary, settings: &settings, records: &records })?;
+    write_index(&config.out, &IndexInputs { summary: &summary, settings: &settings, records: &records, frames: &frames })?;
     Ok(summary)
 }
 
@@ -527,10 +495,10 @@ fn gt_meshes(config: &BatchConfig, frame: &Frame) -> Vec<Option<TriMesh>> {
 }
 
 /// Rewrites DIR/results.jsonl from the record files of `frames` (in that order), each checked
-/// by the evaluation's own parser; returns the number of records.
-fn gather_results(out: &Path, frames: &[FrameId]) -> Result<Vec<(FrameId, ImageRecord)>, PipelineError> {
+/// by the evaluation's own parser; returns the frames that have one and their records.
+fn gather_results(out: &Path, frames: &[FrameId]) -> Result<(Vec<FrameId>, Vec<ImageRecord>), PipelineError> {
     let mut text = String::new();
-    let mut records = Vec::new();
+    let (mut found, mut records) = (Vec::new(), Vec::new());
     for id in frames {
         let path = record_path(out, id);
         if !path.is_file() {
@@ -541,11 +509,12 @@ fn gather_results(out: &Path, frames: &[FrameId]) -> Result<Vec<(FrameId, ImageR
         let record = parse_line(line, &path, 1).map_err(context(format!("{} is not a valid record; delete it and run the frame again", path.display())))?;
         text.push_str(line);
         text.push('\n');
-        records.push((id.clone(), record));
+        found.push(id.clone());
+        records.push(record);
     }
     let path = out.join("results.jsonl");
     write_atomic(&path, text.as_bytes()).map_err(context(format!("cannot write {}", path.display())))?;
-    Ok(records)
+    Ok((found, records))
 }
 
 /// A frame that failed, with the reason.

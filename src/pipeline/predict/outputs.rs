@@ -281,7 +281,7 @@ pub fn output_files(
     let mut record = prediction_record(prediction, names, info);
     record.outputs.html = options.html.then(|| names.html());
     let json = prediction_json(&record).map_err(|err| encode(&names.json(), err.to_string()))?;
-    let mut files = vec![(out_dir.join(names.json()), json.clone().into_bytes())];
+    let mut files = vec![(out_dir.join(names.json()), json.into_bytes())];
 
     let ok: Vec<(&ObjectPrediction, &crate::geometry::TriMesh)> =
         prediction.objects.iter().filter(|o| o.is_ok()).filter_map(|o| o.lift.as_ref().map(|l| (o, &l.mesh_in_camera))).collect();
@@ -294,8 +294,9 @@ pub fn output_files(
         files.push((out_dir.join(names.object_glb(object.index)), bytes));
     }
     let scene: Vec<GlbMesh<'_>> = ok.iter().map(|(object, mesh)| glb_mesh(object, mesh)).collect();
-    let scene_glb = write_glb(&scene).map_err(|err| encode(&names.scene_glb(), err.to_string()))?;
-    files.push((out_dir.join(names.scene_glb()), scene_glb.clone()));
+    let bytes = write_glb(&scene).map_err(|err| encode(&names.scene_glb(), err.to_string()))?;
+    let scene_glb_index = files.len();
+    files.push((out_dir.join(names.scene_glb()), bytes));
 
     let depth = scene_depth_mm(prediction, &options.raster)?;
     files.push((out_dir.join(names.depth_png()), encode_depth_png(&depth).map_err(|err| encode(&names.depth_png(), err))?));
@@ -318,14 +319,16 @@ pub fn output_files(
     let overlay = draw_overlay(photo, &prediction.intrinsics, &overlay_objects);
     files.push((out_dir.join(names.overlay_png()), encode_rgb_png(&overlay).map_err(|err| encode(&names.overlay_png(), err))?));
     if options.html {
+        // The page embeds the JSON and the scene .glb of `files` as they are.
         let page = ScenePage {
             record: &record,
-            record_json: &json,
-            scene_glb: &scene_glb,
+            record_json: std::str::from_utf8(&files[0].1).map_err(|err| encode(&names.html(), err.to_string()))?,
+            scene_glb: &files[scene_glb_index].1,
             backdrop_jpeg: &page_jpeg(photo, BACKDROP_LONG_SIDE).map_err(|err| encode(&names.html(), err))?,
             overlay_jpeg: &page_jpeg(&overlay, PAGE_OVERLAY_LONG_SIDE).map_err(|err| encode(&names.html(), err))?,
         };
-        files.push((out_dir.join(names.html()), scene_page_html(&page).into_bytes()));
+        let html = scene_page_html(&page);
+        files.push((out_dir.join(names.html()), html.into_bytes()));
     }
     Ok(files)
 }

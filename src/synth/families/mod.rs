@@ -290,7 +290,7 @@ pub(crate) mod tests {
     use super::*;
     use crate::geometry::TriMesh;
     use crate::geometry::voxel::{VoxelGrid, voxelize};
-    use crate::synth::builder::{check_watertight, signed_volume};
+    use crate::synth::builder::check_watertight;
     use rand::SeedableRng;
 
     fn rng(seed: u64) -> rand_chacha::ChaCha8Rng {
@@ -300,7 +300,7 @@ pub(crate) mod tests {
     /// The checks every v2 mesh passes (category or clutter).
     pub(crate) fn check_mesh(m: &SynthMesh, what: &str) {
         check_watertight(&m.mesh).unwrap_or_else(|e| panic!("{what}: {e}"));
-        assert!(signed_volume(&m.mesh) > 0.0, "{what}");
+        assert!(m.mesh.signed_volume() > 0.0, "{what}");
         assert!((m.extents.norm() - 1.0).abs() < 1e-12, "{what}: {}", m.extents);
         let n = m.mesh.triangles().len();
         assert_eq!(m.parts.len(), n, "{what}");

@@ -40,3 +40,5 @@ if [[ "$(cat "$TEST_VENV/.msos-packages" 2>/dev/null)" != "$TEST_PYTHON_PACKAGES
   echo "$TEST_PYTHON_PACKAGES" > "$TEST_VENV/.msos-packages"
 fi
 cargo test --locked --all-features
+# The Python package (PyO3 + maturin): wheel, fresh venv, pytest (scripts/test_python.sh).
+bash scripts/test_python.sh

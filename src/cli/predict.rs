@@ -14,14 +14,14 @@ use crate::io::atomic::write_all_atomic;
 use crate::io::detections::{CategoryIds, DetectionOptions, DetectionsRead};
 use crate::io::intrinsics::{photo_intrinsics, IntrinsicsRequest, IntrinsicsSource};
 use crate::io::photo::{read_photo_file, Photo};
-use crate::io::sparse_depth::{read_sparse_depth, SparseDepth, SparseDepthPoint};
-use crate::pipeline::detector::{read_file_detections, Detection, DetectorConfig};
+use crate::io::png::{read_depth_png, read_rgb_png};
+use crate::io::sparse_depth::read_sparse_depth;
+use crate::pipeline::detector::{read_file_detections, Detection};
 use crate::pipeline::models::default_models_dir;
 use crate::pipeline::predict::outputs::{output_files, OutputNames, OutputOptions, RunInfo};
-use crate::pipeline::predict::rgbod::{assign_depth_points, depth_point_from_map, mark_missing_depth_points, DepthPoint};
-use crate::io::png::{read_depth_png, read_rgb_png};
+use crate::pipeline::predict::photo::{in_sparse_depth, object_depth_points, predict_photo, PhotoInputs, PhotoPrediction, SparseDepthInput};
 use crate::pipeline::predict::{
-    predict_image, DepthMap, DetectorChoice, ImagePrediction, LoadedModels, ModelsRequest, NocsMap, ObjectStatus, PredictModes, RgbOdOutcome,
+    DepthMap, DetectorChoice, ImagePrediction, LoadedModels, ModelsRequest, NocsMap, ObjectStatus, PredictModes, RgbOdOutcome,
 };
 use crate::pipeline::runtime::RuntimeConfig;
 
@@ -307,14 +307,13 @@ pub fn run(args: PredictArgs) -> anyhow::Result<ExitCode> {
         None => None,
     };
     let sparse = match &args.sparse_depth {
-        Some(path) => Some((path.as_path(), read_sparse_depth(path, size.width, size.height).context("reading the sparse depth")?)),
+        Some(path) => Some((path.display().to_string(), read_sparse_depth(path, size.width, size.height).context("reading the sparse depth")?)),
         None => None,
     };
     // Points are checked against the detections before any model is loaded when both are files.
-    let early_points = match (&file_detections, &sparse) {
-        (Some(detections), Some((path, sparse))) => Some(object_depth_points(sparse, detections, size, path)?),
-        _ => None,
-    };
+    if let (Some(detections), Some((name, sparse))) = (&file_detections, &sparse) {
+        object_depth_points(sparse, detections, size, name).map_err(|source| in_sparse_depth(name, source))?;
+    }
     prepare_out_dir(&args.out)?;
     let stem = args
         .image
@@ -340,26 +339,24 @@ pub fn run(args: PredictArgs) -> anyhow::Result<ExitCode> {
         refine: !args.no_refine,
         detector: DetectorChoice::new(file_detections.is_none(), args.detector.as_deref()),
     })?;
-    let start = Instant::now();
-    let (detections, detections_source) = match (file_detections, &models.detector) {
-        (Some(detections), _) => (detections, args.detections.as_ref().map(|p| p.display().to_string()).unwrap_or_default()),
-        (None, Some(detector)) => {
-            let source = args.detector.as_ref().map_or_else(|| "detector".to_owned(), |path| format!("detector:{}", path.display()));
-            (detector.detect(photo.as_raw(), size.width, size.height, &DetectorConfig::default())?, source)
-        }
-        (None, None) => bail!("the detector is not loaded"),
+    let detections_source = match (&args.detections, &args.detector) {
+        (Some(path), _) => path.display().to_string(),
+        (None, Some(path)) => format!("detector:{}", path.display()),
+        (None, None) => "detector".to_owned(),
     };
-    let detect_ms = ms_since(start);
-    let (depth_points, missing_points) = match (early_points, &sparse) {
-        (Some(assigned), _) => assigned,
-        (None, Some((path, sparse))) => object_depth_points(sparse, &detections, size, path)?,
-        (None, None) => (Vec::new(), Vec::new()),
-    };
-
-    let config = models.predict_config(args.seed);
     let modes = PredictModes::from_maps(depth_map.as_ref(), nocs_map.as_ref());
-    let mut prediction = predict_image(&models.networks, &photo, &intrinsics, &detections, &depth_points, &modes, &config)?;
-    mark_missing_depth_points(&mut prediction.objects, &missing_points);
+    let PhotoPrediction { detections, prediction, detect_ms } = predict_photo(
+        &models,
+        PhotoInputs {
+            rgb: &photo,
+            intrinsics: &intrinsics,
+            detections: file_detections,
+            sparse_depth: sparse.as_ref().map(|(name, depth)| SparseDepthInput { depth, name }),
+            modes,
+            seed: args.seed,
+        },
+    )?;
+    let config = models.predict_config(args.seed);
 
     let info = RunInfo {
         image: args.image.display().to_string(),
@@ -416,40 +413,6 @@ fn check_no_clobber(files: &[(PathBuf, Vec<u8>)], inputs: &[PathBuf]) -> anyhow:
         }
     }
     Ok(())
-}
-
-/// Per detection its RGB-OD point, and why an object that asked for one got none (both aligned
-/// with the detections; the second empty when every object that asked got one).
-type ObjectDepthPoints = (Vec<Option<DepthPoint>>, Vec<Option<String>>);
-
-/// Per detection its RGB-OD point and, for one that asked for a point but got none, why
-/// (both aligned with `detections`). JSON points go to the mask that holds them (errors for
-/// points outside the image or in no mask); a depth PNG gives each object the valid pixel of
-/// its mask nearest the mask's centroid.
-fn object_depth_points(
-    sparse: &SparseDepth,
-    detections: &[Detection],
-    size: ImageSize,
-    path: &Path,
-) -> anyhow::Result<ObjectDepthPoints> {
-    match sparse {
-        SparseDepth::Points(points) => Ok((assign(points, detections, size, path)?, Vec::new())),
-        SparseDepth::MapMm(depth_mm) => {
-            let map = DepthMap::from_depth_mm(depth_mm);
-            let mut points = Vec::with_capacity(detections.len());
-            let mut missing = Vec::with_capacity(detections.len());
-            for detection in detections {
-                let point = depth_point_from_map(&detection.mask, &map).with_context(|| format!("sparse depth file {}", path.display()))?;
-                missing.push(point.is_none().then(|| format!("no pixel of the mask has a depth reading in {}", path.display())));
-                points.push(point);
-            }
-            Ok((points, missing))
-        }
-    }
-}
-
-fn assign(points: &[SparseDepthPoint], detections: &[Detection], size: ImageSize, path: &Path) -> anyhow::Result<Vec<Option<DepthPoint>>> {
-    assign_depth_points(points, detections, size.width, size.height).with_context(|| format!("sparse depth file {}", path.display()))
 }
 
 /// Creates the output folder and checks that a file can be written in it, so an unwritable

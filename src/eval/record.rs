@@ -103,17 +103,27 @@ pub struct RecordSet {
 /// of one batch run can be evaluated together). An image id that appears twice is an error, since
 /// it would count the image twice. No records at all is an error too.
 pub fn read_records(paths: &[PathBuf]) -> Result<RecordSet, EvalError> {
+    let mut texts = Vec::with_capacity(paths.len());
+    for path in paths {
+        let text = std::fs::read_to_string(path).map_err(|source| EvalError::Read { path: path.clone(), source })?;
+        texts.push((path.clone(), text));
+    }
+    records_of_texts(&texts)
+}
+
+/// [`read_records`] over texts already read, each with the path its errors name (the Python
+/// bindings give their records as one text named `records`).
+pub fn records_of_texts(texts: &[(PathBuf, String)]) -> Result<RecordSet, EvalError> {
     let mut records = Vec::new();
     let mut seen: HashMap<String, (usize, usize)> = HashMap::new();
-    for (file_index, path) in paths.iter().enumerate() {
-        let text = std::fs::read_to_string(path).map_err(|source| EvalError::Read { path: path.clone(), source })?;
-        for (line, record) in parse_records_with_lines(&text, path)? {
+    for (file_index, (path, text)) in texts.iter().enumerate() {
+        for (line, record) in parse_records_with_lines(text, path)? {
             if let Some(&(first_file, first_line)) = seen.get(&record.image_id) {
                 return Err(EvalError::DuplicateImage {
                     path: path.clone(),
                     line,
                     image_id: record.image_id,
-                    first_path: paths[first_file].clone(),
+                    first_path: texts[first_file].0.clone(),
                     first_line,
                 });
             }
@@ -122,7 +132,7 @@ pub fn read_records(paths: &[PathBuf]) -> Result<RecordSet, EvalError> {
         }
     }
     if records.is_empty() {
-        let names: Vec<String> = paths.iter().map(|p| p.display().to_string()).collect();
+        let names: Vec<String> = texts.iter().map(|(p, _)| p.display().to_string()).collect();
         return Err(EvalError::NoRecords(names.join(", ")));
     }
     Ok(RecordSet { records })

@@ -28,6 +28,13 @@ pub enum PipelineError {
     /// points, network outputs), or an output that cannot be encoded.
     #[error("predict: {0}")]
     Predict(String),
+    /// Sparse depth (a file, or the Python bindings' argument) that does not fit the detections.
+    #[error("sparse depth {name}")]
+    SparseDepth {
+        name: String,
+        #[source]
+        source: Box<PipelineError>,
+    },
     /// `msos batch`: a data set, output folder or frame that cannot be read, written or run; the
     /// message names the file or flag (and carries the cause's sources).
     #[error("{0}")]

@@ -33,6 +33,7 @@
 pub mod lift;
 pub mod modes;
 pub mod outputs;
+pub mod photo;
 pub mod pose;
 pub mod rgbod;
 pub mod shape;

@@ -23,8 +23,10 @@ cargo fetch --locked
 rm -rf target/python-wheel
 "$BUILD_VENV/bin/maturin" build --release --locked --offline --quiet --out target/python-wheel
 wheel=$(ls target/python-wheel/msos-*.whl)
-# The CLI the tests compare against, from the same tree (the library artefacts are shared).
-cargo build --release --locked --offline --bin msos
+# The CLI the tests compare against, from the same tree: the debug build `cargo test` made
+# (same numbers as a release build: Rust does not reorder float arithmetic; a release build would
+# recompile the library, whose dependencies the wheel's build resolves with other features).
+cargo build --locked --offline --bin msos
 
 venv=target/python-test-venv
 rm -rf "$venv"
@@ -33,7 +35,7 @@ python3 -m venv "$venv"
 "$venv/bin/python" -m pip install --quiet --disable-pip-version-check --only-binary=:all: "$wheel" $RUN_PACKAGES
 # The tests must import the installed package, not the source folder python/msos.
 "$venv/bin/python" -c 'import msos, sys; f = msos._msos.__file__; sys.exit(0 if "site-packages" in f else f"msos imported from {f}")'
-MSOS_BIN=target/release/msos "$venv/bin/python" -m pytest -q -p no:cacheprovider python/tests
+MSOS_BIN=target/debug/msos "$venv/bin/python" -m pytest -q -p no:cacheprovider python/tests
 # From another folder, so the installed package (not python/msos) is what runs.
 (cd "$venv" && bin/python "$OLDPWD/examples/python/predict_example.py" >/dev/null)
 echo "test_python.sh: the wheel $wheel passed python/tests and examples/python/predict_example.py"

@@ -206,7 +206,8 @@ class Predictor:
         ort_lib: the ONNX Runtime library file or folder (default: the installed
             ``onnxruntime`` package's, or ``ORT_DYLIB_PATH``).
         threads: ONNX Runtime's intra-op threads (default: every core). The runtime is
-            process-wide: the first Predictor's choice holds for the process.
+            process-wide: once a Predictor has loaded it, asking for other ``threads`` or
+            another ``ort_lib`` raises :class:`MsosError` instead of being ignored.
     """
 
     def __init__(
@@ -241,7 +242,7 @@ class Predictor:
 
     @property
     def runtime(self) -> tuple:
-        """``(library path, version)`` of the ONNX Runtime in use."""
+        """``(library file, version, intra-op threads)`` of the ONNX Runtime in use."""
         return self._inner.runtime
 
     def predict(

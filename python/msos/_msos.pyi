@@ -33,12 +33,14 @@ class Predictor:
         """Loads ONNX Runtime (``ort_lib``: a library file or folder; ``None``: ``ORT_DYLIB_PATH``,
         a project ``.ort/``, a python3 ``onnxruntime`` package) and ``models_dir``'s
         ``msos.onnx``, ``nocs.onnx``, ``refine.onnx`` (when ``refine``) and ``detector.onnx``
-        (or the file ``detector``). ``threads``: ONNX Runtime's intra-op threads, process-wide,
-        set by the first load. The GIL is released while loading."""
+        (or the file ``detector``). ``threads``: ONNX Runtime's intra-op threads. The runtime is
+        process-wide: once loaded, asking for other ``threads`` or another ``ort_lib`` raises
+        :class:`MsosError` (never runs with other settings than asked). The GIL is released
+        while loading."""
 
     @property
-    def runtime(self) -> tuple[str, str]:
-        """``(library path, version)`` of the loaded ONNX Runtime."""
+    def runtime(self) -> tuple[str, str, int]:
+        """``(library file, version, intra-op threads)`` of the loaded ONNX Runtime."""
 
     def predict(
         self,

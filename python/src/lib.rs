@@ -26,7 +26,7 @@ use msos::pipeline::detector::Detection;
 use msos::pipeline::predict::outputs::{prediction_record, scene_depth_mm, OutputNames, RunInfo};
 use msos::pipeline::predict::photo::{predict_photo, PhotoInputs, SparseDepthInput};
 use msos::pipeline::predict::{DepthMap, DetectorChoice, LoadedModels, ModelsRequest, PredictModes};
-use msos::pipeline::runtime::RuntimeConfig;
+use msos::pipeline::runtime::{library_in_dir, RuntimeConfig};
 use numpy::ndarray::{Array2, Array3};
 use numpy::{Element, IntoPyArray, PyArrayDescrMethods, PyArrayDyn, PyArrayMethods, PyUntypedArray, PyUntypedArrayMethods};
 use pyo3::create_exception;
@@ -247,6 +247,7 @@ impl Predictor {
         if threads == Some(0) {
             return Err(PyValueError::new_err("threads must be at least 1 (None: every core)"));
         }
+        let asked_library = ort_lib.clone();
         let models = py
             .detach(|| {
                 LoadedModels::load(&ModelsRequest {
@@ -257,14 +258,35 @@ impl Predictor {
                 })
             })
             .map_err(|err| msos_error(&err))?;
+        // ONNX Runtime is loaded once per process: a later Predictor cannot change it, and says so
+        // rather than run with other settings than it was asked for.
+        let runtime = models.runtime;
+        if let Some(threads) = threads.filter(|&t| t != runtime.threads()) {
+            return Err(MsosError::new_err(format!(
+                "threads={threads}: ONNX Runtime is already loaded in this process with {} threads, and one process has one runtime; leave threads=None or start another process",
+                runtime.threads()
+            )));
+        }
+        if let Some(wanted) = &asked_library {
+            let wanted_file = if wanted.is_dir() { library_in_dir(wanted) } else { Some(wanted.clone()) };
+            let same = |a: &PathBuf, b: &PathBuf| std::fs::canonicalize(a).ok() == std::fs::canonicalize(b).ok();
+            if !wanted_file.as_ref().is_some_and(|file| same(file, &runtime.location().path)) {
+                return Err(MsosError::new_err(format!(
+                    "ort_lib={}: ONNX Runtime is already loaded in this process from {}, and one process has one runtime",
+                    wanted.display(),
+                    runtime.location().path.display()
+                )));
+            }
+        }
         let detector_source = detector.map_or_else(|| "detector".to_owned(), |path| format!("detector:{}", path.display()));
         Ok(Self { models, detector_source })
     }
 
-    /// The ONNX Runtime library file in use and its version.
+    /// The ONNX Runtime in use: `(library file, version, intra-op threads)`.
     #[getter]
-    fn runtime(&self) -> (String, String) {
-        (self.models.runtime.location().path.display().to_string(), self.models.runtime.version().to_owned())
+    fn runtime(&self) -> (String, String, usize) {
+        let runtime = self.models.runtime;
+        (runtime.location().path.display().to_string(), runtime.version().to_owned(), runtime.threads())
     }
 
     #[pyo3(signature = (image, k, detections=None, sparse_depth=None, depth=None, seed=0))]

@@ -1,6 +1,6 @@
 """Tests of the Python package against the CLI it wraps (run by scripts/test_python.sh).
 
-The CLI binary comes from $MSOS_BIN (default: target/release/msos of this checkout); the example
+The CLI binary comes from $MSOS_BIN (default: target/debug/msos of this checkout); the example
 scene and the evaluation fixtures from the checkout. Pillow reads the CLI's PNGs and trimesh its
 .glb files: readers independent of msos.
 """
@@ -29,9 +29,9 @@ GLTF_FROM_CAMERA = np.diag([1.0, -1.0, -1.0])
 
 
 def msos_bin() -> Path:
-    path = Path(os.environ.get("MSOS_BIN", REPO / "target" / "release" / "msos"))
+    path = Path(os.environ.get("MSOS_BIN", REPO / "target" / "debug" / "msos"))
     if not path.is_file():
-        pytest.fail(f"the msos CLI is not at {path}; build it (cargo build --release) or set MSOS_BIN")
+        pytest.fail(f"the msos CLI is not at {path}; build it (cargo build) or set MSOS_BIN")
     return path
 
 
@@ -294,6 +294,17 @@ def test_bad_models_and_devices_raise(tmp_path):
         (not_onnx / name).write_bytes(b"not a model")
     with pytest.raises(msos.MsosError, match="msos.onnx"):
         msos.Predictor(not_onnx)
+
+
+def test_a_second_predictor_cannot_change_the_runtime(predictor, tmp_path):
+    library, version, threads = predictor.runtime
+    assert Path(library).is_file() and version.count(".") == 2 and threads >= 1
+    with pytest.raises(msos.MsosError, match=rf"threads={threads + 1}: ONNX Runtime is already loaded in this process with {threads} threads"):
+        msos.Predictor(threads=threads + 1)
+    with pytest.raises(msos.MsosError, match=r"ort_lib=.*: ONNX Runtime is already loaded in this process from"):
+        msos.Predictor(ort_lib=tmp_path)
+    # The same settings are fine: a second Predictor shares the runtime.
+    assert msos.Predictor(threads=threads).runtime == predictor.runtime
 
 
 def test_the_gil_is_released_during_predict(predictor, image):

@@ -64,8 +64,9 @@ use crate::pipeline::runtime::RuntimeConfig;
 /// space and rerun the same command with --resume.
 ///
 /// Runs into one DIR at once: shards (--shard i/n) run side by side, each shard once (a Slurm
-/// array); a run without --shard runs alone. Another run is refused with an error naming the
-/// lock it found; locks go with their process, so a killed run leaves none.
+/// array: scripts/slurm/submit.sh N ROOT SPLIT DIR [options] queues one with --resume and a
+/// gather job after it); a run without --shard runs alone. Another run is refused with an error
+/// naming the lock it found; locks go with their process, so a killed run leaves none.
 ///
 /// Exit codes: 0 every frame done, 3 some frames failed (see summary.json), 1 error, 2 usage.
 ///

@@ -198,8 +198,11 @@ class Predictor:
             ``detector.onnx`` (default: :func:`default_models_dir`). Every model's I/O contract
             is checked at load; a model of another contract version raises :class:`MsosError`
             naming it.
-        device: ``"cpu"``. (``"cuda"`` / ``"cuda:N"`` are reserved and raise until this build
-            has a CUDA provider; msos never falls back to the CPU silently.)
+        device: ``"cpu"`` (default), or ``"cuda"`` / ``"cuda:N"``: ONNX Runtime's CUDA
+            execution provider, which needs the ``onnxruntime-gpu`` package (instead of
+            ``onnxruntime``) and the NVIDIA driver with the CUDA and cuDNN libraries it was built
+            for. A device that cannot run the networks raises :class:`MsosError` naming what is
+            missing; msos never falls back to the CPU silently.
         refine: run the graph-conv refinement of the meshes (``refine.onnx``), as the CLI does.
         detector: a detector file instead of the folder's ``detector.onnx`` (e.g.
             ``models/detector2/detector.onnx`` for photographs).
@@ -221,16 +224,8 @@ class Predictor:
         threads: Optional[int] = None,
     ) -> None:
         if not isinstance(device, str):
-            raise TypeError(f"device must be a string such as 'cpu', got {type(device).__name__}")
-        if device.startswith("cuda"):
-            raise MsosError(
-                f"device={device!r}: this build of msos runs on the CPU only (no CUDA execution "
-                "provider is built in); use device='cpu'"
-            )
-        if device != "cpu":
-            raise ValueError(f"device must be 'cpu', got {device!r}")
+            raise TypeError(f"device must be a string such as 'cpu' or 'cuda:0', got {type(device).__name__}")
         self.models_dir = Path(models_dir) if models_dir is not None else default_models_dir()
-        self.device = device
         library = str(ort_lib) if ort_lib is not None else _onnxruntime_library()
         self._inner = _msos.Predictor(
             str(self.models_dir),
@@ -238,7 +233,10 @@ class Predictor:
             refine=bool(refine),
             detector=None if detector is None else str(detector),
             threads=threads,
+            device=device,
         )
+        #: ``"cpu"`` or ``"cuda:N"``.
+        self.device = self._inner.device
 
     @property
     def runtime(self) -> tuple:

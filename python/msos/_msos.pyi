@@ -29,14 +29,21 @@ class Predictor:
         refine: bool = True,
         detector: Optional[str] = None,
         threads: Optional[int] = None,
+        device: str = "cpu",
     ) -> "Predictor":
         """Loads ONNX Runtime (``ort_lib``: a library file or folder; ``None``: ``ORT_DYLIB_PATH``,
         a project ``.ort/``, a python3 ``onnxruntime`` package) and ``models_dir``'s
         ``msos.onnx``, ``nocs.onnx``, ``refine.onnx`` (when ``refine``) and ``detector.onnx``
         (or the file ``detector``). ``threads``: ONNX Runtime's intra-op threads. The runtime is
         process-wide: once loaded, asking for other ``threads`` or another ``ort_lib`` raises
-        :class:`MsosError` (never runs with other settings than asked). The GIL is released
+        :class:`MsosError` (never runs with other settings than asked). ``device``: ``"cpu"``,
+        ``"cuda"`` or ``"cuda:N"`` (``ValueError`` otherwise; :class:`MsosError` when ONNX
+        Runtime cannot run CUDA, naming the missing provider or library). The GIL is released
         while loading."""
+
+    @property
+    def device(self) -> str:
+        """``"cpu"`` or ``"cuda:N"``."""
 
     @property
     def runtime(self) -> tuple[str, str, int]:

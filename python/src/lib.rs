@@ -26,7 +26,7 @@ use msos::pipeline::detector::Detection;
 use msos::pipeline::predict::outputs::{prediction_record, scene_depth_mm, OutputNames, RunInfo};
 use msos::pipeline::predict::photo::{predict_photo, PhotoInputs, SparseDepthInput};
 use msos::pipeline::predict::{DepthMap, DetectorChoice, LoadedModels, ModelsRequest, PredictModes};
-use msos::pipeline::runtime::{library_in_dir, RuntimeConfig};
+use msos::pipeline::runtime::{library_in_dir, Device, RuntimeConfig};
 use numpy::ndarray::{Array2, Array3};
 use numpy::{Element, IntoPyArray, PyArrayDescrMethods, PyArrayDyn, PyArrayMethods, PyUntypedArray, PyUntypedArrayMethods};
 use pyo3::create_exception;
@@ -35,7 +35,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
 create_exception!(
-    _msos,
+    msos,
     MsosError,
     PyRuntimeError,
     "An error of the msos library (a model that breaks its contract, a data-set file that cannot be read, ...); the message holds the whole cause chain."
@@ -242,16 +242,25 @@ type PredictOutput<'py> = (String, Vec<Option<(Bound<'py, PyAny>, Bound<'py, PyA
 #[pymethods]
 impl Predictor {
     #[new]
-    #[pyo3(signature = (models_dir, ort_lib=None, refine=true, detector=None, threads=None))]
-    fn new(py: Python<'_>, models_dir: PathBuf, ort_lib: Option<PathBuf>, refine: bool, detector: Option<PathBuf>, threads: Option<usize>) -> PyResult<Self> {
+    #[pyo3(signature = (models_dir, ort_lib=None, refine=true, detector=None, threads=None, device="cpu"))]
+    fn new(
+        py: Python<'_>,
+        models_dir: PathBuf,
+        ort_lib: Option<PathBuf>,
+        refine: bool,
+        detector: Option<PathBuf>,
+        threads: Option<usize>,
+        device: &str,
+    ) -> PyResult<Self> {
         if threads == Some(0) {
             return Err(PyValueError::new_err("threads must be at least 1 (None: every core)"));
         }
+        let device: Device = device.parse().map_err(|err: String| PyValueError::new_err(format!("device: {err}")))?;
         let asked_library = ort_lib.clone();
         let models = py
             .detach(|| {
                 LoadedModels::load(&ModelsRequest {
-                    runtime: &RuntimeConfig { library_path: ort_lib, threads },
+                    runtime: &RuntimeConfig { library_path: ort_lib, threads, device },
                     dir: &models_dir,
                     refine,
                     detector: DetectorChoice::new(true, detector.as_deref()),
@@ -265,6 +274,12 @@ impl Predictor {
             return Err(MsosError::new_err(format!(
                 "threads={threads}: ONNX Runtime is already loaded in this process with {} threads, and one process has one runtime; leave threads=None or start another process",
                 runtime.threads()
+            )));
+        }
+        if runtime.device() != device {
+            return Err(MsosError::new_err(format!(
+                "device={device}: ONNX Runtime is already loaded in this process for {}, and one process has one runtime",
+                runtime.device()
             )));
         }
         if let Some(wanted) = &asked_library {
@@ -287,6 +302,12 @@ impl Predictor {
     fn runtime(&self) -> (String, String, usize) {
         let runtime = self.models.runtime;
         (runtime.location().path.display().to_string(), runtime.version().to_owned(), runtime.threads())
+    }
+
+    /// Where the networks run: `cpu` or `cuda:N`.
+    #[getter]
+    fn device(&self) -> String {
+        self.models.runtime.device().to_string()
     }
 
     #[pyo3(signature = (image, k, detections=None, sparse_depth=None, depth=None, seed=0))]

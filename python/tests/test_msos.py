@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import os
 import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
@@ -284,9 +285,7 @@ def test_bad_sparse_depth_raises(predictor, image):
 def test_bad_models_and_devices_raise(tmp_path):
     with pytest.raises(msos.MsosError, match=str(tmp_path / "msos.onnx")):
         msos.Predictor(tmp_path)
-    with pytest.raises(msos.MsosError, match=r"device='cuda:0': this build of msos runs on the CPU only"):
-        msos.Predictor(device="cuda:0")
-    with pytest.raises(ValueError, match="device must be 'cpu'"):
+    with pytest.raises(ValueError, match=r"device: unknown device \"tpu\": expected cpu, cuda or cuda:N"):
         msos.Predictor(device="tpu")
     not_onnx = tmp_path / "not_onnx"
     not_onnx.mkdir()
@@ -303,6 +302,13 @@ def test_a_second_predictor_cannot_change_the_runtime(predictor, tmp_path):
         msos.Predictor(threads=threads + 1)
     with pytest.raises(msos.MsosError, match=r"ort_lib=.*: ONNX Runtime is already loaded in this process from"):
         msos.Predictor(ort_lib=tmp_path)
+    # The tests' onnxruntime is the CPU build: CUDA is an error naming what is missing, never a CPU run.
+    with pytest.raises(msos.MsosError, match=r"device=cuda:0: ONNX Runtime is already loaded in this process for cpu"):
+        msos.Predictor(device="cuda")
+    assert predictor.device == "cpu"
+    fresh = subprocess.run([sys.executable, "-c", "import msos; msos.Predictor(device='cuda:0')"], capture_output=True, text=True)
+    assert fresh.returncode != 0 and "msos.MsosError: device cuda:0: the ONNX Runtime 1." in fresh.stderr, fresh.stderr
+    assert "has no CUDA execution provider (a CPU build)" in fresh.stderr, fresh.stderr
     # The same settings are fine: a second Predictor shares the runtime.
     assert msos.Predictor(threads=threads).runtime == predictor.runtime
 

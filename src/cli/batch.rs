@@ -10,7 +10,7 @@ use super::ExitCode;
 use crate::pipeline::batch::index::INDEX_FILE;
 use crate::dataset::DatasetKind;
 use crate::pipeline::batch::run::{run_batch, BatchConfig, BatchOutputs, BatchRequest, BatchSummary, FrameOutcome};
-use crate::pipeline::runtime::RuntimeConfig;
+use crate::pipeline::runtime::{Device, RuntimeConfig};
 
 /// Run msos predict over a split of a NOCS-layout data set and write benchmark records.
 ///
@@ -141,6 +141,12 @@ pub struct BatchArgs {
     /// a python3 onnxruntime package).
     #[arg(long, value_name = "PATH")]
     pub ort_lib: Option<PathBuf>,
+    /// Where the networks run: `cpu` (default) or `cuda` / `cuda:N` (ONNX Runtime's CUDA
+    /// execution provider; needs its GPU build, `bash scripts/setup.sh --gpu`, and the NVIDIA
+    /// driver with CUDA 12 and cuDNN 9). A device that cannot run them is an error, never a
+    /// silent fall-back to the CPU.
+    #[arg(long, value_name = "cpu|cuda[:N]", default_value = "cpu")]
+    pub device: Device,
 }
 
 /// `--layout`.
@@ -201,7 +207,7 @@ fn request(args: BatchArgs) -> BatchRequest {
         refine: !args.no_refine,
         models: args.models,
         detector: args.detector,
-        runtime: RuntimeConfig { library_path: args.ort_lib, threads: None },
+        runtime: RuntimeConfig { library_path: args.ort_lib, threads: None, device: args.device },
     }
 }
 

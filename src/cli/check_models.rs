@@ -27,7 +27,7 @@ use crate::geometry::shape::{shape_metrics, ShapeMetricsConfig};
 use rand::SeedableRng;
 use crate::pipeline::models::default_models_dir;
 use crate::pipeline::predict::{DetectorChoice, LoadedModels, ModelsRequest};
-use crate::pipeline::runtime::RuntimeConfig;
+use crate::pipeline::runtime::{Device, RuntimeConfig};
 use crate::pipeline::targets::{depth_from_z_noce, mesh_in_view, radius_from_r_norm};
 use crate::pipeline::training::{instance_sample, SampleConfig};
 
@@ -69,6 +69,12 @@ pub struct CheckModelsArgs {
     /// ONNX Runtime library file or folder.
     #[arg(long, value_name = "PATH")]
     pub ort_lib: Option<PathBuf>,
+    /// Where the networks run: `cpu` (default) or `cuda` / `cuda:N` (ONNX Runtime's CUDA
+    /// execution provider; needs its GPU build, `bash scripts/setup.sh --gpu`, and the NVIDIA
+    /// driver with CUDA 12 and cuDNN 9). A device that cannot run them is an error, never a
+    /// silent fall-back to the CPU.
+    #[arg(long, value_name = "cpu|cuda[:N]", default_value = "cpu")]
+    pub device: Device,
     /// Use at most this many frames.
     #[arg(long)]
     pub limit: Option<usize>,
@@ -236,7 +242,7 @@ struct RealPhotoFigures {
 
 pub fn run(args: CheckModelsArgs) -> anyhow::Result<super::ExitCode> {
     let dir = args.models.clone().unwrap_or_else(default_models_dir);
-    let runtime = RuntimeConfig { library_path: args.ort_lib.clone(), threads: None };
+    let runtime = RuntimeConfig { library_path: args.ort_lib.clone(), threads: None, device: args.device };
     // The networks (crop sizes and voxel grids checked against each other), refine and detector.
     if args.detector_only {
         let runtime = crate::pipeline::runtime::Runtime::global(&runtime)?;

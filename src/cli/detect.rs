@@ -11,7 +11,7 @@ use crate::pipeline::detect::{coco_results, detect_images};
 use crate::pipeline::detector::DetectorConfig;
 use crate::pipeline::models::default_models_dir;
 use crate::pipeline::models::detector::DetectorModel;
-use crate::pipeline::runtime::{Runtime, RuntimeConfig};
+use crate::pipeline::runtime::{Device, Runtime, RuntimeConfig};
 
 /// Find the bottles, bowls, cameras, cans, laptops and mugs in images (COCO results)
 ///
@@ -70,6 +70,12 @@ pub struct DetectArgs {
     /// a python3 onnxruntime package).
     #[arg(long, value_name = "PATH")]
     pub ort_lib: Option<PathBuf>,
+    /// Where the networks run: `cpu` (default) or `cuda` / `cuda:N` (ONNX Runtime's CUDA
+    /// execution provider; needs its GPU build, `bash scripts/setup.sh --gpu`, and the NVIDIA
+    /// driver with CUDA 12 and cuDNN 9). A device that cannot run them is an error, never a
+    /// silent fall-back to the CPU.
+    #[arg(long, value_name = "cpu|cuda[:N]", default_value = "cpu")]
+    pub device: Device,
 }
 
 pub fn run(args: DetectArgs) -> anyhow::Result<super::ExitCode> {
@@ -86,7 +92,7 @@ pub fn run(args: DetectArgs) -> anyhow::Result<super::ExitCode> {
     }
     // Names are checked before the models load: a clash fails at once.
     crate::pipeline::detect::image_ids(&args.images)?;
-    let runtime = Runtime::global(&RuntimeConfig { library_path: args.ort_lib.clone(), threads: None })?;
+    let runtime = Runtime::global(&RuntimeConfig { library_path: args.ort_lib.clone(), threads: None, device: args.device })?;
     let models_dir = args.models.clone().unwrap_or_else(default_models_dir);
     let detector = DetectorModel::load(runtime, &models_dir.join("detector.onnx"))?;
     let config = DetectorConfig { min_area_px: args.min_area, score_threshold: args.score_threshold, ..DetectorConfig::default() };

@@ -33,7 +33,7 @@ pub fn run(args: DoctorArgs) -> anyhow::Result<super::ExitCode> {
         }
     }
 
-    let config = RuntimeConfig { library_path: args.ort_lib, threads: None };
+    let config = RuntimeConfig { library_path: args.ort_lib, ..RuntimeConfig::default() };
     let runtime = Runtime::global(&config).context("ONNX Runtime is not usable")?;
     println!(
         "ONNX Runtime {} from {} ({}), {} intra-op threads",

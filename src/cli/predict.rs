@@ -23,7 +23,7 @@ use crate::pipeline::predict::photo::{in_sparse_depth, object_depth_points, pred
 use crate::pipeline::predict::{
     DepthMap, DetectorChoice, ImagePrediction, LoadedModels, ModelsRequest, NocsMap, ObjectStatus, PredictModes, RgbOdOutcome,
 };
-use crate::pipeline::runtime::RuntimeConfig;
+use crate::pipeline::runtime::{Device, RuntimeConfig};
 
 /// Estimate the metric mesh, 6D pose and size of every object in one RGB image.
 ///
@@ -168,6 +168,12 @@ pub struct PredictArgs {
     /// a python3 onnxruntime package).
     #[arg(long, value_name = "PATH")]
     pub ort_lib: Option<PathBuf>,
+    /// Where the networks run: `cpu` (default) or `cuda` / `cuda:N` (ONNX Runtime's CUDA
+    /// execution provider; needs its GPU build, `bash scripts/setup.sh --gpu`, and the NVIDIA
+    /// driver with CUDA 12 and cuDNN 9). A device that cannot run them is an error, never a
+    /// silent fall-back to the CPU.
+    #[arg(long, value_name = "cpu|cuda[:N]", default_value = "cpu")]
+    pub device: Device,
     /// Seed of the RANSAC draws (same seed, same result).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -334,7 +340,7 @@ pub fn run(args: PredictArgs) -> anyhow::Result<ExitCode> {
 
     let models_dir = args.models.clone().unwrap_or_else(default_models_dir);
     let models = LoadedModels::load(&ModelsRequest {
-        runtime: &RuntimeConfig { library_path: args.ort_lib.clone(), threads: None },
+        runtime: &RuntimeConfig { library_path: args.ort_lib.clone(), threads: None, device: args.device },
         dir: &models_dir,
         refine: !args.no_refine,
         detector: DetectorChoice::new(file_detections.is_none(), args.detector.as_deref()),

@@ -12,6 +12,10 @@ pub enum PipelineError {
     /// A library was found but could not be loaded (wrong file, wrong architecture, too old).
     #[error("cannot load ONNX Runtime from {path}: {reason}\n{hint}", hint = crate::pipeline::runtime::INSTALL_HINT)]
     RuntimeLoad { path: PathBuf, reason: String },
+    /// The device asked for (`--device cuda:N`) cannot run the networks: no CUDA provider in the
+    /// library, no driver, a missing CUDA library. Never answered by running on the CPU instead.
+    #[error("device {device}: {problem}")]
+    Device { device: String, problem: String },
     /// ONNX Runtime itself reported an error.
     #[error("ONNX Runtime: {context}: {message}")]
     Ort { context: String, message: String },

@@ -12,11 +12,19 @@
 //!    executable and its parents;
 //! 4. an `onnxruntime` Python package importable by `python3` (located without importing it).
 //!
+//! With `--device cuda[:N]` ([`Device`]) the GPU build made by `scripts/setup.sh --gpu`
+//! (`.ort-gpu/`, the `onnxruntime-gpu` wheel) is looked for before step 3's `.ort/`; the library
+//! found must have the CUDA execution provider, and every session is created on it or fails with
+//! what is missing (the provider, the driver, a CUDA library) — never a silent fall-back to the
+//! CPU.
+//!
 //! One ONNX Runtime environment exists per process (an `ort` rule). It owns a single global
 //! intra-op thread pool with spinning disabled, shared by every session: chained sessions with a
 //! pool each fight over the cores (measured 2.8× slower on 2 cores, docs/architecture.md §6).
 
 use std::path::{Path, PathBuf};
+
+use ort::ep::ExecutionProvider;
 use std::sync::{Mutex, OnceLock};
 
 use super::PipelineError;
@@ -39,7 +47,49 @@ pub struct RuntimeConfig {
     pub library_path: Option<PathBuf>,
     /// Intra-op threads of the global pool; `None` = the number of available cores.
     pub threads: Option<usize>,
+    /// Where every session runs.
+    pub device: Device,
 }
+
+/// Where the networks run (`--device`): the CPU (the default), or a CUDA GPU through ONNX
+/// Runtime's CUDA execution provider.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Device {
+    #[default]
+    Cpu,
+    /// CUDA device `id` (`cuda` = `cuda:0`).
+    Cuda { id: u32 },
+}
+
+impl std::str::FromStr for Device {
+    type Err = String;
+
+    /// `cpu`, `cuda` or `cuda:N`.
+    fn from_str(text: &str) -> Result<Self, Self::Err> {
+        match text.trim() {
+            "cpu" => Ok(Self::Cpu),
+            "cuda" => Ok(Self::Cuda { id: 0 }),
+            other => match other.strip_prefix("cuda:").map(str::parse::<u32>) {
+                Some(Ok(id)) => Ok(Self::Cuda { id }),
+                _ => Err(format!("unknown device {other:?}: expected cpu, cuda or cuda:N (N = the GPU's index, 0, 1, ...)")),
+            },
+        }
+    }
+}
+
+impl std::fmt::Display for Device {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Cpu => f.write_str("cpu"),
+            Self::Cuda { id } => write!(f, "cuda:{id}"),
+        }
+    }
+}
+
+/// What a CUDA run needs besides the GPU build of ONNX Runtime.
+const CUDA_HINT: &str = "the CUDA execution provider needs the NVIDIA driver and the CUDA and cuDNN libraries \
+its build was made for (libcudart, libcublas, libcublasLt, libcufft, libcurand, libcudnn; the message names a missing \
+one) on the library path (LD_LIBRARY_PATH); use --device cpu to run on the CPU";
 
 /// Where the library was found, and how.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -55,6 +105,7 @@ pub struct Runtime {
     location: LibraryLocation,
     version: String,
     threads: usize,
+    device: Device,
 }
 
 impl std::fmt::Debug for Runtime {
@@ -108,7 +159,43 @@ impl Runtime {
             .build()
             .map_err(|err| PipelineError::ort("creating the environment", err))?;
         let version = library_version(&location.path)?;
-        Ok(Self { environment, location, version, threads })
+        if let Device::Cuda { .. } = config.device {
+            let available = ort::ep::CUDA::is_available().map_err(|err| PipelineError::ort("listing the execution providers", err))?;
+            if !available {
+                return Err(PipelineError::Device {
+                    device: config.device.to_string(),
+                    problem: format!(
+                        "the ONNX Runtime {version} at {} ({}) has no CUDA execution provider (a CPU build); install the GPU build with `bash scripts/setup.sh --gpu` (onnxruntime-gpu=={PINNED_VERSION} into .ort-gpu/; from Python: pip install onnxruntime-gpu) or point --ort-lib at one",
+                        location.path.display(),
+                        location.source
+                    ),
+                });
+            }
+        }
+        Ok(Self { environment, location, version, threads, device: config.device })
+    }
+
+    /// Where the sessions of this runtime run.
+    pub fn device(&self) -> Device {
+        self.device
+    }
+
+    /// A session builder for this runtime's device: on CUDA, the CUDA execution provider is
+    /// registered and a failure to register it is an error (ONNX Runtime would otherwise fall
+    /// back to the CPU without a word). `what` names the model in messages.
+    pub fn session_builder(&self, what: &Path) -> Result<ort::session::builder::SessionBuilder, PipelineError> {
+        let context = |step: &str| format!("{step} for {}", what.display());
+        let builder = ort::session::Session::builder(&self.environment).map_err(|err| PipelineError::ort(context("creating a session builder"), err))?;
+        match self.device {
+            Device::Cpu => Ok(builder),
+            Device::Cuda { id } => {
+                let provider = ort::ep::CUDA::default().with_device_id(id as i32).build().error_on_failure();
+                builder.with_execution_providers([provider]).map_err(|err| PipelineError::Device {
+                    device: self.device.to_string(),
+                    problem: format!("cannot run {} on CUDA device {id}: {}; {CUDA_HINT}", what.display(), err.to_string().trim_end()),
+                })
+            }
+        }
     }
 
     pub fn environment(&self) -> &ort::environment::Environment {
@@ -140,10 +227,14 @@ pub fn locate_library(config: &RuntimeConfig) -> Result<LibraryLocation, Pipelin
     }
     let mut tried = vec![format!("  - {ENV_VAR}: not set"), "  - --ort-lib: not given".to_owned()];
 
-    for dir in project_local_candidates() {
-        let capi = dir.join(".ort").join("onnxruntime").join("capi");
+    let folders = local_folders(config.device);
+    for (dir, folder) in project_local_candidates().iter().flat_map(|dir| folders.iter().map(move |f| (dir, *f))) {
+        let capi = dir.join(folder).join("onnxruntime").join("capi");
         match library_in_dir(&capi) {
-            Some(path) => return Ok(LibraryLocation { path, source: "project-local install (.ort/)" }),
+            Some(path) => {
+                let source = if folder == ".ort-gpu" { "project-local GPU install (.ort-gpu/)" } else { "project-local install (.ort/)" };
+                return Ok(LibraryLocation { path, source });
+            }
             None => tried.push(format!("  - {}: no libonnxruntime.so*", capi.display())),
         }
     }
@@ -175,6 +266,15 @@ fn explicit_location(path: &Path, source: &'static str) -> Result<LibraryLocatio
     Err(PipelineError::RuntimeNotFound {
         tried: vec![format!("  - {source}: {} does not exist", path.display())],
     })
+}
+
+/// The project-local install folders for `device`, in the order they are looked in: a CUDA run
+/// takes the GPU build of `scripts/setup.sh --gpu` before the CPU one.
+fn local_folders(device: Device) -> &'static [&'static str] {
+    match device {
+        Device::Cpu => &[".ort"],
+        Device::Cuda { .. } => &[".ort-gpu", ".ort"],
+    }
 }
 
 /// Folders that may hold a project-local `.ort/`, most specific first, without duplicates.
@@ -296,7 +396,7 @@ mod tests {
 
     #[test]
     fn explicit_missing_path_is_an_error_not_a_fallback() {
-        let config = RuntimeConfig { library_path: Some(PathBuf::from("/no/such/libonnxruntime.so")), threads: None };
+        let config = RuntimeConfig { library_path: Some(PathBuf::from("/no/such/libonnxruntime.so")), ..RuntimeConfig::default() };
         let err = locate_library(&config).unwrap_err().to_string();
         assert!(err.contains("/no/such/libonnxruntime.so does not exist"), "{err}");
         assert!(err.contains("scripts/setup.sh"), "{err}");
@@ -305,9 +405,34 @@ mod tests {
     #[test]
     fn explicit_folder_without_library_is_an_error() {
         let dir = tempfile::tempdir().unwrap();
-        let config = RuntimeConfig { library_path: Some(dir.path().to_path_buf()), threads: None };
+        let config = RuntimeConfig { library_path: Some(dir.path().to_path_buf()), ..RuntimeConfig::default() };
         let err = locate_library(&config).unwrap_err().to_string();
         assert!(err.contains("holds no libonnxruntime.so"), "{err}");
     }
 
+    #[test]
+    fn devices_parse_and_print_back() {
+        for (text, device) in [("cpu", Device::Cpu), ("cuda", Device::Cuda { id: 0 }), ("cuda:0", Device::Cuda { id: 0 }), ("cuda:3", Device::Cuda { id: 3 })] {
+            assert_eq!(text.parse::<Device>().unwrap(), device, "{text}");
+            assert_eq!(device.to_string().parse::<Device>().unwrap(), device);
+        }
+        for bad in ["gpu", "cuda:", "cuda:-1", "cuda:x", "CUDA", "cpu:0", ""] {
+            let err = bad.parse::<Device>().unwrap_err();
+            assert!(err.contains("expected cpu, cuda or cuda:N"), "{bad}: {err}");
+        }
+    }
+
+    #[test]
+    fn a_cuda_run_looks_for_the_gpu_build_first() {
+        let root = tempfile::tempdir().unwrap();
+        for folder in [".ort", ".ort-gpu"] {
+            let capi = root.path().join(folder).join("onnxruntime").join("capi");
+            std::fs::create_dir_all(&capi).unwrap();
+            std::fs::write(capi.join("libonnxruntime.so.1.32.0"), b"").unwrap();
+        }
+        let first = |device| local_folders(device).iter().find_map(|f| library_in_dir(&root.path().join(f).join("onnxruntime").join("capi")));
+        assert!(first(Device::Cpu).unwrap().starts_with(root.path().join(".ort/")));
+        assert!(first(Device::Cuda { id: 1 }).unwrap().starts_with(root.path().join(".ort-gpu")));
+        assert_eq!(local_folders(Device::Cuda { id: 0 }).last(), Some(&".ort"), "the CPU build is still found for a clear error");
+    }
 }

@@ -132,3 +132,38 @@ fn doctor_lists_runtime_and_presets() {
     assert!(stdout.contains("tiny_affine_relu.onnx"), "{stdout}");
     assert!(stdout.contains("test/1"), "{stdout}");
 }
+
+#[test]
+fn a_cuda_device_that_cannot_run_is_an_error_not_a_cpu_run() {
+    // The ONNX Runtime of the tests is the CPU build (scripts/setup.sh): asking for CUDA must
+    // stop before any output, name the missing provider and the fix, and never run on the CPU.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    // The CPU build by name: a checkout may also hold the GPU build (.ort-gpu/), found first for CUDA.
+    let cpu_build = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(".ort").join("onnxruntime").join("capi");
+    let cpu_build = cpu_build.to_str().unwrap();
+    let predict = crate::common::predict_example(&out, &["--device", "cuda", "--ort-lib", cpu_build]);
+    let stderr = String::from_utf8_lossy(&predict.stderr);
+    assert_eq!(predict.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("device cuda:0: the ONNX Runtime 1.") && stderr.contains("has no CUDA execution provider (a CPU build)"), "{stderr}");
+    assert!(stderr.contains("bash scripts/setup.sh --gpu"), "{stderr}");
+    let written: Vec<_> = std::fs::read_dir(&out).map(|d| d.flatten().map(|e| e.file_name()).collect()).unwrap_or_default();
+    assert!(written.is_empty(), "wrote {written:?}");
+
+    let batch_out = dir.path().join("batch");
+    let synth = dir.path().join("synth");
+    let made = msos_bin().args(["synth", "--scenes", "1", "--frames-per-scene", "1", "--seed", "3", "--split", "val", "--out"]).arg(&synth).output().unwrap();
+    assert!(made.status.success());
+    let batch = msos_bin().arg("batch").arg(&synth).args(["--split", "val", "--detections", "gt", "--device", "cuda:1", "--ort-lib", cpu_build, "--out"]).arg(&batch_out).output().unwrap();
+    let stderr = String::from_utf8_lossy(&batch.stderr);
+    assert_eq!(batch.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("device cuda:1: ") && stderr.contains("has no CUDA execution provider"), "{stderr}");
+    assert!(!batch_out.join("results.jsonl").exists() && !batch_out.join("records").exists());
+
+    for command in [&["predict", "x.png"][..], &["batch", "d", "--split", "val", "--out", "o"], &["check-models", "d"]] {
+        let usage = msos_bin().args(command).args(["--device", "gpu"]).output().unwrap();
+        let stderr = String::from_utf8_lossy(&usage.stderr);
+        assert_eq!(usage.status.code(), Some(2), "{command:?}: {stderr}");
+        assert!(stderr.contains("unknown device \"gpu\": expected cpu, cuda or cuda:N"), "{command:?}: {stderr}");
+    }
+}

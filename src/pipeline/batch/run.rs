@@ -45,7 +45,7 @@ use crate::pipeline::models::default_models_dir;
 use crate::pipeline::predict::outputs::{output_files, prediction_record, OutputNames, OutputOptions, RunInfo};
 use crate::pipeline::predict::rgbod::mark_missing_depth_points;
 use crate::pipeline::predict::{predict_image, DetectorChoice, LoadedModels, ModelsRequest, Networks, PredictConfig, PredictModes};
-use crate::pipeline::runtime::RuntimeConfig;
+use crate::pipeline::runtime::{Device, RuntimeConfig};
 use crate::pipeline::PipelineError;
 use super::out_dir::{check_out_dir_unchanged, lock_file, lock_out_dir, prepare_out_dir, remove_stale_temporaries, LockKind};
 
@@ -215,6 +215,7 @@ impl BatchConfig {
             shape_samples: self.shape_samples,
             models: self.models.display().to_string(),
             detector: self.detector.as_ref().map(|p| p.display().to_string()),
+            device: (self.runtime.device != Device::Cpu).then(|| self.runtime.device.to_string()),
         }
     }
 }
@@ -238,6 +239,10 @@ pub(super) struct Manifest {
     /// `--detector`; absent from folders written before it existed (and without it).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     detector: Option<String>,
+    /// `--device` when not the CPU (a GPU's arithmetic differs in the last bits, so a resume
+    /// on another device is refused); absent for CPU runs and older folders.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    device: Option<String>,
 }
 
 const MANIFEST_SCHEMA: &str = "msos.batch/1";

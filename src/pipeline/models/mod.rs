@@ -281,8 +281,8 @@ fn open_session(runtime: &Runtime, path: &Path) -> Result<Session, PipelineError
     }
     let context = |what: &str| format!("{what} for {}", path.display());
     // The builder's error type carries the builder back; only its message is of use here.
-    Session::builder(runtime.environment())
-        .map_err(|err| PipelineError::ort(context("creating a session builder"), err))?
+    runtime
+        .session_builder(path)?
         .with_optimization_level(GraphOptimizationLevel::All)
         .map_err(|err| PipelineError::ort(context("setting the optimisation level"), err))?
         .commit_from_file(path)

@@ -673,4 +673,42 @@ mod tests {
         let err = BatchConfig::new(request).unwrap_err().to_string();
         assert!(err.contains("cannot tell the layout") && err.contains("give --layout"), "{err}");
     }
+
+    #[test]
+    fn batch_json_records_a_gpu_device_and_cpu_folders_stay_as_they_were() {
+        let dir = tempfile::tempdir().unwrap();
+        let data = dir.path().join("data");
+        crate::synth::generate::generate(&crate::synth::generate::SynthConfig::new(1, 1, 3, "val", crate::geometry::Intrinsics::real275()), &data, &|| {}).unwrap();
+        let manifest = |device| {
+            let request = BatchRequest {
+                root: data.clone(),
+                split: "val".into(),
+                out: dir.path().join("out"),
+                layout: None,
+                detections: "gt".into(),
+                observed_depth: false,
+                gt_nocs: false,
+                rgb_od: false,
+                outputs: BatchOutputs::None,
+                shard: None,
+                resume: false,
+                limit: None,
+                seed: 0,
+                shape_samples: 0,
+                refine: true,
+                models: None,
+                detector: None,
+                runtime: RuntimeConfig { device, ..RuntimeConfig::default() },
+            };
+            BatchConfig::new(request).unwrap().manifest()
+        };
+        let (cpu, gpu) = (manifest(Device::Cpu), manifest(Device::Cuda { id: 1 }));
+        let cpu_json = serde_json::to_value(&cpu).unwrap();
+        assert!(cpu_json.get("device").is_none(), "a CPU run writes batch.json as before: {cpu_json}");
+        assert_eq!(serde_json::to_value(&gpu).unwrap()["device"], "cuda:1");
+        // A folder written on one device is not resumed on another (batch.json must match).
+        assert_ne!(cpu, gpu);
+        let old: Manifest = serde_json::from_value(cpu_json).unwrap();
+        assert_eq!(old, cpu);
+    }
 }

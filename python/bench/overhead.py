@@ -20,7 +20,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-from PIL import Image
 
 import msos
 
@@ -33,8 +32,7 @@ def example_inputs():
     K = np.array([[k["fx"], 0.0, k["cx"]], [0.0, k["fy"], k["cy"]], [0.0, 0.0, 1.0]])
     detections = []
     for d in json.loads((EXAMPLE / "detections.json").read_text())["detections"]:
-        mask = np.asarray(Image.open(EXAMPLE / d["mask"]))
-        detections.append({"category": d["category"], "bbox": d["bbox"], "mask": (mask[..., 0] if mask.ndim == 3 else mask) > 0})
+        detections.append({"category": d["category"], "bbox": d["bbox"], "mask": msos.read_image(EXAMPLE / d["mask"])[..., 0] > 0})
     points = json.loads((EXAMPLE / "sparse_depth.json").read_text())["points"]
     return image, K, detections, points
 

@@ -26,6 +26,7 @@ use msos::pipeline::detector::Detection;
 use msos::pipeline::predict::outputs::{prediction_record, scene_depth_mm, OutputNames, RunInfo};
 use msos::pipeline::predict::photo::{predict_photo, PhotoInputs, SparseDepthInput};
 use msos::pipeline::predict::{DepthMap, DetectorChoice, LoadedModels, ModelsRequest, PredictModes};
+use msos::pipeline::error::error_chain;
 use msos::pipeline::runtime::{library_in_dir, Device, RuntimeConfig};
 use numpy::ndarray::{Array2, Array3};
 use numpy::{Element, IntoPyArray, PyArrayDescrMethods, PyArrayDyn, PyArrayMethods, PyUntypedArray, PyUntypedArrayMethods};
@@ -43,14 +44,7 @@ create_exception!(
 
 /// The error and its sources, `outer: inner: ...`, as `msos.MsosError`.
 fn msos_error(err: &dyn std::error::Error) -> PyErr {
-    let mut message = err.to_string();
-    let mut source = err.source();
-    while let Some(cause) = source {
-        message.push_str(": ");
-        message.push_str(&cause.to_string());
-        source = cause.source();
-    }
-    MsosError::new_err(message)
+    MsosError::new_err(error_chain(err))
 }
 
 /// A numpy array's shape and elements (row-major, whatever its strides), or a `TypeError` that

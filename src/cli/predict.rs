@@ -15,7 +15,7 @@ use crate::io::detections::{CategoryIds, DetectionOptions, DetectionsRead};
 use crate::io::intrinsics::{photo_intrinsics, IntrinsicsRequest, IntrinsicsSource};
 use crate::io::photo::{read_photo_file, Photo};
 use crate::io::png::{read_depth_png, read_rgb_png};
-use crate::io::sparse_depth::read_sparse_depth;
+use crate::io::sparse_depth::{read_sparse_depth, SparseDepth};
 use crate::pipeline::detector::{read_file_detections, Detection};
 use crate::pipeline::models::default_models_dir;
 use crate::pipeline::predict::outputs::{output_files, OutputNames, OutputOptions, RunInfo};
@@ -316,8 +316,10 @@ pub fn run(args: PredictArgs) -> anyhow::Result<ExitCode> {
         Some(path) => Some((path.display().to_string(), read_sparse_depth(path, size.width, size.height).context("reading the sparse depth")?)),
         None => None,
     };
-    // Points are checked against the detections before any model is loaded when both are files.
-    if let (Some(detections), Some((name, sparse))) = (&file_detections, &sparse) {
+    // JSON points are checked against the detections before any model is loaded when both are
+    // files (a point in no mask is an error). A depth map cannot fail that way (its size was
+    // checked on reading), so its per-mask pass runs once, in predict_photo.
+    if let (Some(detections), Some((name, sparse @ SparseDepth::Points(_)))) = (&file_detections, &sparse) {
         object_depth_points(sparse, detections, size, name).map_err(|source| in_sparse_depth(name, source))?;
     }
     prepare_out_dir(&args.out)?;

@@ -18,7 +18,6 @@ use rand_chacha::ChaCha8Rng;
 
 use super::crop::PixelBox;
 use super::detector::Detection;
-use super::predict::rgbod::{depth_point_from_map, DepthPoint};
 use super::predict::{DepthMap, ImagePrediction, NocsMap, ObjectPrediction};
 use super::PipelineError;
 use crate::dataset::gt::matrix_from_rows;
@@ -62,12 +61,6 @@ pub fn frame_depth_map(frame: &Frame) -> Option<DepthMap> {
 /// The frame's coord image as a NOCS map, when it was loaded.
 pub fn frame_nocs_map(frame: &Frame) -> Option<NocsMap> {
     frame.coord.as_ref().map(NocsMap::from_coord_png)
-}
-
-/// RGB-OD points from a depth map, one per detection ([`depth_point_from_map`]; `None` where
-/// the mask has no reading), aligned with `detections`.
-pub fn depth_points_from_map(detections: &[Detection], depth: &DepthMap) -> Result<Vec<Option<DepthPoint>>, PipelineError> {
-    detections.iter().map(|d| depth_point_from_map(&d.mask, depth)).collect()
 }
 
 /// How detections are paired with GT instances for the per-object metrics (the benchmark's own

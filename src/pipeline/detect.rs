@@ -66,7 +66,7 @@ pub fn detect_images(
                 let size = photo.dimensions();
                 (size, detector.detect(photo.as_raw(), size.0, size.1, config).map_err(|err| format!("{}: {err}", path.display())))
             }
-            Err(err) => ((0, 0), Err(super::runtime::error_chain(&err))),
+            Err(err) => ((0, 0), Err(super::error::error_chain(&err))),
         };
         let result = ImageDetections { path: path.clone(), image_id, size, detections };
         on_image(&result);

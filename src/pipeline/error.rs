@@ -49,6 +49,19 @@ pub enum PipelineError {
     StorageFull(String),
 }
 
+/// An error and all its sources on one line, `outer: inner: ...` (`ort`'s dlopen failures, for
+/// one, keep the reason in `source()`).
+pub fn error_chain(err: &dyn std::error::Error) -> String {
+    let mut text = err.to_string();
+    let mut source = err.source();
+    while let Some(cause) = source {
+        text.push_str(": ");
+        text.push_str(&cause.to_string());
+        source = cause.source();
+    }
+    text
+}
+
 impl PipelineError {
     /// Wraps an `ort` error with what msos was doing when it happened.
     pub(crate) fn ort(context: impl Into<String>, err: impl std::fmt::Display) -> Self {

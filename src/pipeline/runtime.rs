@@ -27,6 +27,7 @@ use std::path::{Path, PathBuf};
 use ort::ep::ExecutionProvider;
 use std::sync::{Mutex, OnceLock};
 
+use super::error::error_chain;
 use super::PipelineError;
 
 /// The pinned ONNX Runtime version that `scripts/setup.sh` installs.
@@ -367,18 +368,6 @@ fn library_version(path: &Path) -> Result<String, PipelineError> {
         }
         Ok(std::ffi::CStr::from_ptr(version).to_string_lossy().into_owned())
     }
-}
-
-/// An error and all its sources on one line: `ort`'s dlopen failures keep the reason in `source()`.
-pub(crate) fn error_chain(err: &dyn std::error::Error) -> String {
-    let mut text = err.to_string();
-    let mut source = err.source();
-    while let Some(cause) = source {
-        text.push_str(": ");
-        text.push_str(&cause.to_string());
-        source = cause.source();
-    }
-    text
 }
 
 #[cfg(test)]

@@ -26,7 +26,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::{
-    depth_points_from_map, eval_record, frame_depth_map, frame_nocs_map, frame_seed, gt_detections, match_detections, object_metrics, GtMatching,
+    eval_record, frame_depth_map, frame_nocs_map, frame_seed, gt_detections, match_detections, object_metrics, GtMatching,
     ObjectMetricsConfig,
 };
 use crate::dataset::frame::{read_frame, DepthChoice, Frame, GtChoice, ReadOptions};
@@ -43,9 +43,10 @@ use crate::io::prediction::prediction_json;
 use crate::pipeline::detector::{read_file_detections, Detection, DetectorConfig};
 use crate::pipeline::models::default_models_dir;
 use crate::pipeline::predict::outputs::{output_files, prediction_record, OutputNames, OutputOptions, RunInfo};
-use crate::pipeline::predict::rgbod::mark_missing_depth_points;
+use crate::pipeline::predict::rgbod::{depth_points_from_map, mark_missing_depth_points};
 use crate::pipeline::predict::{predict_image, DetectorChoice, LoadedModels, ModelsRequest, Networks, PredictConfig, PredictModes};
 use crate::pipeline::runtime::{Device, RuntimeConfig};
+use crate::pipeline::error::error_chain;
 use crate::pipeline::PipelineError;
 use super::out_dir::{check_out_dir_unchanged, lock_file, lock_out_dir, prepare_out_dir, remove_stale_temporaries, LockKind};
 
@@ -249,15 +250,7 @@ const MANIFEST_SCHEMA: &str = "msos.batch/1";
 
 /// An error with what was being done, and its sources, as one line: `what: error: source…`.
 pub(super) fn context<E: Error>(what: impl Display) -> impl FnOnce(E) -> PipelineError {
-    move |err| {
-        let mut text = format!("{what}: {err}");
-        let mut source = err.source();
-        while let Some(s) = source {
-            text.push_str(&format!(": {s}"));
-            source = s.source();
-        }
-        PipelineError::Batch(text)
-    }
+    move |err| PipelineError::Batch(format!("{what}: {}", error_chain(&err)))
 }
 
 /// `--shard i/n`.
@@ -647,13 +640,12 @@ mod tests {
         assert_eq!(err.to_string(), "reading the frame: cannot read a.png: gone");
     }
 
-    #[test]
-    fn a_missing_split_is_named() {
-        let dir = tempfile::tempdir().unwrap();
-        let request = BatchRequest {
-            root: dir.path().to_path_buf(),
+    /// A request for the split `val` of `root` with GT detections and nothing else, into `out`.
+    fn gt_request(root: &Path, out: PathBuf, runtime: RuntimeConfig) -> BatchRequest {
+        BatchRequest {
+            root: root.to_path_buf(),
             split: "val".into(),
-            out: dir.path().join("out"),
+            out,
             layout: None,
             detections: "gt".into(),
             observed_depth: false,
@@ -668,8 +660,14 @@ mod tests {
             refine: true,
             models: None,
             detector: None,
-            runtime: RuntimeConfig::default(),
-        };
+            runtime,
+        }
+    }
+
+    #[test]
+    fn a_missing_split_is_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let request = gt_request(dir.path(), dir.path().join("out"), RuntimeConfig::default());
         let err = BatchConfig::new(request).unwrap_err().to_string();
         assert!(err.contains("cannot tell the layout") && err.contains("give --layout"), "{err}");
     }
@@ -680,26 +678,7 @@ mod tests {
         let data = dir.path().join("data");
         crate::synth::generate::generate(&crate::synth::generate::SynthConfig::new(1, 1, 3, "val", crate::geometry::Intrinsics::real275()), &data, &|| {}).unwrap();
         let manifest = |device| {
-            let request = BatchRequest {
-                root: data.clone(),
-                split: "val".into(),
-                out: dir.path().join("out"),
-                layout: None,
-                detections: "gt".into(),
-                observed_depth: false,
-                gt_nocs: false,
-                rgb_od: false,
-                outputs: BatchOutputs::None,
-                shard: None,
-                resume: false,
-                limit: None,
-                seed: 0,
-                shape_samples: 0,
-                refine: true,
-                models: None,
-                detector: None,
-                runtime: RuntimeConfig { device, ..RuntimeConfig::default() },
-            };
+            let request = gt_request(&data, dir.path().join("out"), RuntimeConfig { device, ..RuntimeConfig::default() });
             BatchConfig::new(request).unwrap().manifest()
         };
         let (cpu, gpu) = (manifest(Device::Cpu), manifest(Device::Cuda { id: 1 }));

@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use image::RgbImage;
 
-use super::rgbod::{assign_depth_points, depth_point_from_map, mark_missing_depth_points, DepthPoint};
+use super::rgbod::{assign_depth_points, depth_points_from_map, mark_missing_depth_points, DepthPoint};
 use super::{predict_image, DepthMap, ImagePrediction, LoadedModels, PredictModes};
 use crate::geometry::{ImageSize, Intrinsics};
 use crate::io::sparse_depth::SparseDepth;
@@ -62,14 +62,8 @@ pub fn object_depth_points(sparse: &SparseDepth, detections: &[Detection], size:
     match sparse {
         SparseDepth::Points(points) => Ok((assign_depth_points(points, detections, size.width, size.height)?, Vec::new())),
         SparseDepth::MapMm(depth_mm) => {
-            let map = DepthMap::from_depth_mm(depth_mm);
-            let mut points = Vec::with_capacity(detections.len());
-            let mut missing = Vec::with_capacity(detections.len());
-            for detection in detections {
-                let point = depth_point_from_map(&detection.mask, &map)?;
-                missing.push(point.is_none().then(|| format!("no pixel of the mask has a depth reading in {name}")));
-                points.push(point);
-            }
+            let points = depth_points_from_map(detections, &DepthMap::from_depth_mm(depth_mm))?;
+            let missing = points.iter().map(|p| p.is_none().then(|| format!("no pixel of the mask has a depth reading in {name}"))).collect();
             Ok((points, missing))
         }
     }

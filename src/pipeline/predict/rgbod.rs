@@ -145,6 +145,12 @@ pub fn depth_point_from_map(mask: &[bool], depth: &DepthMap) -> Result<Option<De
     Ok(best.map(|(_, point)| point))
 }
 
+/// RGB-OD points from a depth map, one per detection ([`depth_point_from_map`]; `None` where
+/// the mask has no reading), aligned with `detections`.
+pub fn depth_points_from_map(detections: &[Detection], depth: &DepthMap) -> Result<Vec<Option<DepthPoint>>, PipelineError> {
+    detections.iter().map(|d| depth_point_from_map(&d.mask, depth)).collect()
+}
+
 /// Records, for each object that RGB-OD was asked for but that got no depth point, why
 /// (`reasons` aligned with the objects by their index, `Some` = asked for, no point): its
 /// outcome becomes [`RgbOdOutcome::NoPoint`], its RGB result stands. Objects that had a point

@@ -22,6 +22,7 @@ import torch
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 import msos_nets as nets  # noqa: E402
+import onnx_rewrite  # noqa: E402
 
 # Exported name and contract of each trained model (`train.py --model`).
 CONTRACTS = {"msos": "msos/1", "nocs": "nocs/1", "refine": "refine/1", "detector": "detector/1", "detector2": "detector/2"}
@@ -136,6 +137,8 @@ def main() -> None:
                       dynamic_axes=spec["dynamic"], opset_version=17, dynamo=False, do_constant_folding=True)
 
     model = onnx.load(str(tmp))
+    # Exact: `x[..., 0]` on a unit dimension becomes a Squeeze (onnx_rewrite.py says why).
+    onnx_rewrite.squeeze_unit_gathers(model)
     if name == "detector":
         # Shape inference loses the channel count through the final Resize; state it, so the
         # graph says what the contract requires (8 = 7 classes + boundary).

@@ -90,6 +90,8 @@ pub struct RasterBuffer {
     scratch: Vec<CameraVertex>,
     /// Its projected, clipped triangles, likewise.
     screen: Vec<ScreenTriangle>,
+    /// Their row ranges (`ScreenTriangle::rows`), likewise.
+    screen_rows: Vec<(i64, i64)>,
 }
 
 /// The pixels that draws may have written since the buffer was last cleared (inclusive
@@ -146,6 +148,7 @@ impl RasterBuffer {
             dirty: DirtyRect::EMPTY,
             scratch: Vec::new(),
             screen: Vec::new(),
+            screen_rows: Vec::new(),
         }
     }
 
@@ -158,13 +161,22 @@ impl RasterBuffer {
             return;
         }
         let width = self.size.width as usize;
-        for row in d.row0..=d.row1 {
-            let span = row * width + d.col0..row * width + d.col1 + 1;
-            self.depth_m[span.clone()].fill(f32::INFINITY);
-            self.mesh_id[span.clone()].fill(NO_HIT);
-            self.triangle_id[span.clone()].fill(NO_HIT);
-            self.barycentric[span].fill([0.0; 3]);
-        }
+        let range = d.row0 * width..(d.row1 + 1) * width;
+        let (col0, col1) = (d.col0, d.col1 + 1);
+        // Rows in parallel, as the draws that dirtied them.
+        self.depth_m[range.clone()]
+            .par_chunks_mut(width)
+            .zip(self.mesh_id[range.clone()].par_chunks_mut(width))
+            .zip(self.triangle_id[range.clone()].par_chunks_mut(width))
+            .zip(self.barycentric[range].par_chunks_mut(width))
+            .with_min_len(MIN_BAND_ROWS)
+            .for_each(|(((depth_m, mesh_id), triangle_id), barycentric)| {
+                depth_m[col0..col1].fill(f32::INFINITY);
+                mesh_id[col0..col1].fill(NO_HIT);
+                triangle_id[col0..col1].fill(NO_HIT);
+                // Flat, so the zero fill is a memset.
+                barycentric[col0..col1].as_flattened_mut().fill(0.0);
+            });
         self.dirty = DirtyRect::EMPTY;
     }
 
@@ -256,6 +268,10 @@ impl RasterBuffer {
         let range = row0 as usize * w..(row1 as usize + 1) * w;
         let chunk = rows_per_band * w;
         let screen = &self.screen;
+        // Every band looks at every triangle's rows: a compact copy of them, not the triangles.
+        self.screen_rows.clear();
+        self.screen_rows.extend(screen.iter().map(|t| t.rows));
+        let screen_rows = &self.screen_rows;
         self.depth_m[range.clone()]
             .par_chunks_mut(chunk)
             .zip(self.mesh_id[range.clone()].par_chunks_mut(chunk))
@@ -266,8 +282,10 @@ impl RasterBuffer {
                 let band_row0 = row0 as usize + i * rows_per_band;
                 let band_row1 = (band_row0 + depth_m.len() / w) as i64 - 1;
                 let mut band = Band { width: w, row0: band_row0, depth_m, mesh_id: mesh_ids, triangle_id: triangle_ids, barycentric };
-                for t in screen.iter().filter(|t| t.rows.0 <= band_row1 && t.rows.1 >= band_row0 as i64) {
-                    draw_triangle(&mut band, t, mesh_id);
+                for (t, rows) in screen.iter().zip(screen_rows) {
+                    if rows.0 <= band_row1 && rows.1 >= band_row0 as i64 {
+                        draw_triangle(&mut band, t, mesh_id);
+                    }
                 }
             });
         Ok(())

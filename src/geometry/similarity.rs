@@ -120,6 +120,7 @@ pub fn ransac_similarity<R: Rng + ?Sized>(
         return Err(GeometryError::DegeneratePoints("all source points coincide".into()));
     }
     let threshold = config.inlier_threshold_rel * diameter;
+    let magnitudes = Magnitudes::of(source, target);
 
     let mut best: Option<Score> = None;
     let mut budget = config.max_iterations;
@@ -132,7 +133,9 @@ pub fn ransac_similarity<R: Rng + ?Sized>(
             continue;
         }
         let Ok(model) = fit(s.into_iter().zip(t), 3) else { continue };
-        let Some(score) = score(&model, source, target, threshold, best.as_ref().map_or(0, |b| b.inliers)) else { continue };
+        let Some(score) = score(&model, source, target, threshold, &magnitudes, best.as_ref().map_or(0, |b| b.inliers)) else {
+            continue;
+        };
         if best.as_ref().is_none_or(|b| score.better_than(b)) {
             budget = adaptive_budget(score.inliers, n, config);
             best = Some(score);
@@ -145,7 +148,7 @@ pub fn ransac_similarity<R: Rng + ?Sized>(
     };
     // The refit may gain inliers, so `min_inliers` is judged after it. The sample itself fits
     // exactly, so there are at least 3 inliers to refit on.
-    let mut inliers = collect_inliers(&best.model, source, target, threshold);
+    let mut inliers = collect_inliers(&best.model, source, target, threshold, &magnitudes);
     let mut accepted: Option<(Similarity3<f64>, Vec<usize>)> = None;
     for _ in 0..MAX_REFITS {
         let model = match fit(inliers.iter().map(|&i| (source[i], target[i])), inliers.len()) {
@@ -153,7 +156,7 @@ pub fn ransac_similarity<R: Rng + ?Sized>(
             Err(e) if accepted.is_none() => return Err(e),
             Err(_) => break,
         };
-        let refit_inliers = collect_inliers(&model, source, target, threshold);
+        let refit_inliers = collect_inliers(&model, source, target, threshold, &magnitudes);
         if accepted.as_ref().is_some_and(|(_, a)| refit_inliers.len() <= a.len()) {
             break;
         }
@@ -378,26 +381,95 @@ fn residual_sq(model: &Similarity3<f64>, p: &Point3<f64>, q: &Point3<f64>) -> f6
     (model.transform_point(p) - q).norm_squared() / (model.scaling() * model.scaling())
 }
 
+/// The largest coordinate norms of the source and target points: they bound the rounding error
+/// of a residual, for [`InlierTest`].
+struct Magnitudes {
+    source: f64,
+    target: f64,
+}
+
+impl Magnitudes {
+    fn of(source: &[Point3<f64>], target: &[Point3<f64>]) -> Self {
+        let largest = |points: &[Point3<f64>]| points.iter().map(|p| p.coords.norm()).fold(0.0, f64::max);
+        Self { source: largest(source), target: largest(target) }
+    }
+}
+
+/// A cheap test that decides most correspondences without [`residual_sq`].
+///
+/// The residual is evaluated as `|M·p + t − q|²` with `M = s·R` as a 3×3 matrix (12 products, no
+/// quaternion, no division), which differs from [`residual_sq`]'s quaternion rotation only by
+/// rounding: far less than `10⁻¹²·(s·|p| + |t| + |q|)` (a few ε times those magnitudes). A point
+/// whose cheap residual is farther than that bound from `s·threshold` is on the same side of the
+/// threshold whichever way the exact residual is rounded; only the points within the bound get
+/// the exact [`residual_sq`]. So inlier decisions and counts are those of [`residual_sq`] bit for
+/// bit.
+struct InlierTest {
+    m: Matrix3<f64>,
+    t: Vector3<f64>,
+    /// `(s·threshold + margin)²` and `(s·threshold − margin)²` (0 when the margin is larger), in
+    /// target units squared.
+    outside_sq: f64,
+    inside_sq: f64,
+    threshold_sq: f64,
+}
+
+/// Relative bound of the rounding difference between the two residual evaluations (ε ≈ 2.2e-16:
+/// thousands of times the error of either).
+const RESIDUAL_ROUNDING_BOUND: f64 = 1e-12;
+
+impl InlierTest {
+    fn new(model: &Similarity3<f64>, threshold: f64, magnitudes: &Magnitudes) -> Self {
+        let s = model.scaling();
+        let m = model.isometry.rotation.to_rotation_matrix().into_inner() * s;
+        let t = model.isometry.translation.vector;
+        let reach = s * threshold;
+        let margin = RESIDUAL_ROUNDING_BOUND * (s * magnitudes.source + t.norm() + magnitudes.target + reach);
+        let inside = (reach - margin).max(0.0);
+        Self { m, t, outside_sq: (reach + margin) * (reach + margin), inside_sq: inside * inside, threshold_sq: threshold * threshold }
+    }
+
+    /// Whether `residual_sq(model, p, q) <= threshold²`. A NaN residual is never inside.
+    #[inline]
+    fn inside(&self, model: &Similarity3<f64>, p: &Point3<f64>, q: &Point3<f64>) -> bool {
+        let r = (self.m * p.coords + self.t - q.coords).norm_squared();
+        if r < self.inside_sq {
+            true
+        } else if r > self.outside_sq {
+            false
+        } else {
+            residual_sq(model, p, q) <= self.threshold_sq
+        }
+    }
+}
+
 /// The model's inliers and their cost, or `None` as soon as it cannot reach `to_beat` inliers.
 ///
 /// A model with fewer inliers than the best so far changes nothing (neither the best nor the
-/// adaptive budget), so scoring stops once even all remaining points could not lift it to
-/// `to_beat` (a tie must still be scored in full: the cost breaks it). Most minimal samples hold
+/// adaptive budget), so counting stops once even all remaining points could not lift it to
+/// `to_beat` (a tie must still be counted in full: the cost breaks it). Most minimal samples hold
 /// an outlier and fall short early, so this skips most of RANSAC's residuals without changing
-/// its result in any bit.
-fn score(model: &Similarity3<f64>, source: &[Point3<f64>], target: &[Point3<f64>], threshold: f64, to_beat: usize) -> Option<Score> {
-    let threshold_sq = threshold * threshold;
+/// its result in any bit; [`InlierTest`] decides most of the rest without the exact residual,
+/// which only the cost of a model that reaches `to_beat` needs (summed in index order, as ever).
+fn score(
+    model: &Similarity3<f64>,
+    source: &[Point3<f64>],
+    target: &[Point3<f64>],
+    threshold: f64,
+    magnitudes: &Magnitudes,
+    to_beat: usize,
+) -> Option<Score> {
+    let test = InlierTest::new(model, threshold, magnitudes);
     let n = source.len();
-    let (mut inliers, mut cost) = (0, 0.0);
+    let mut inliers = 0;
     for (i, (p, q)) in source.iter().zip(target).enumerate() {
-        let r = residual_sq(model, p, q);
-        if r <= threshold_sq {
+        if test.inside(model, p, q) {
             inliers += 1;
-            cost += r;
         } else if inliers + (n - i - 1) < to_beat {
             return None;
         }
     }
+    let cost = source.iter().zip(target).filter(|(p, q)| test.inside(model, p, q)).fold(0.0, |c, (p, q)| c + residual_sq(model, p, q));
     Some(Score { model: *model, inliers, cost })
 }
 
@@ -406,9 +478,10 @@ fn collect_inliers(
     source: &[Point3<f64>],
     target: &[Point3<f64>],
     threshold: f64,
+    magnitudes: &Magnitudes,
 ) -> Vec<usize> {
-    let threshold_sq = threshold * threshold;
-    (0..source.len()).filter(|&i| residual_sq(model, &source[i], &target[i]) <= threshold_sq).collect()
+    let test = InlierTest::new(model, threshold, magnitudes);
+    (0..source.len()).filter(|&i| test.inside(model, &source[i], &target[i])).collect()
 }
 
 /// Draws needed for `config.confidence` given `inliers` of `n`, capped at `max_iterations`.

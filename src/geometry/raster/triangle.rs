@@ -135,18 +135,15 @@ fn scan<const MAPPED: bool>(band: &mut Band<'_>, triangle: &ScreenTriangle, mesh
     // an edge owns the pixel centres on it if it goes up (dy < 0) or is horizontal going right.
     let x0 = col0 << SUBPIXEL_BITS;
     let y0 = row0 << SUBPIXEL_BITS;
-    let mut edge_row = [0_i64; 3];
-    let mut step_col = [0_i64; 3];
-    let mut step_row = [0_i64; 3];
-    for i in 0..3 {
+    let mut bounds = [ColumnBound::default(); 3];
+    for (i, bound) in bounds.iter_mut().enumerate() {
         let p = &vertices[(i + 1) % 3];
         let q = &vertices[(i + 2) % 3];
         let dx = sign * (q.x - p.x);
         let dy = sign * (q.y - p.y);
         let bias = if dy < 0 || (dy == 0 && dx > 0) { 0 } else { -1 };
-        edge_row[i] = dx * (y0 - p.y) - dy * (x0 - p.x) + bias;
-        step_col[i] = -dy * ONE;
-        step_row[i] = dx * ONE;
+        let edge = dx * (y0 - p.y) - dy * (x0 - p.x) + bias;
+        *bound = ColumnBound::new(edge, -dy * ONE, dx * ONE);
     }
 
     // Perspective-correct interpolation: lᵢ = λᵢ / zᵢ and 1/z = Σ lᵢ are affine in the image.
@@ -178,44 +175,41 @@ fn scan<const MAPPED: bool>(band: &mut Band<'_>, triangle: &ScreenTriangle, mesh
     let weights = &triangle.weights;
     let triangle_id = triangle.triangle_id;
 
-    let n_cols = (col1 - col0 + 1) as usize;
+    let last_col = col1 - col0;
     for row in row0..=row1 {
-        let e = edge_row;
-        for i in 0..3 {
-            edge_row[i] += step_row[i];
+        let span = row_span(&bounds, last_col);
+        for bound in &mut bounds {
+            bound.next_row();
         }
-        let Some(first) = span_start(&e, &step_col, n_cols) else { continue };
+        let Some((first, last)) = span else { continue };
         let dv = (row - row0) as f64;
         let iz_row = (iz.c0 + iz.dv * dv) as f32;
         let l1_row = (l[1].c0 + l[1].dv * dv) as f32;
         let l2_row = (l[2].c0 + l[2].dv * dv) as f32;
         let start = (row as usize - band.row0) * width + col0 as usize;
-        let depth = &mut band.depth_m[start..start + n_cols];
-        let mesh_ids = &mut band.mesh_id[start..start + n_cols];
-        let triangle_ids = &mut band.triangle_id[start..start + n_cols];
-        let bary = &mut band.barycentric[start..start + n_cols];
-        let k0 = first as i64;
-        let [mut e0, mut e1, mut e2] = [0, 1, 2].map(|i| e[i] + k0 * step_col[i]);
-        let mut du = first as f32;
-        // Rows of a convex shape are one span: scan from its first pixel until it ends.
-        for k in first..n_cols {
-            if (e0 | e1 | e2) < 0 {
-                break;
-            }
+        let span = start + first..start + last + 1;
+        let depth = &mut band.depth_m[span.clone()];
+        let mesh_ids = &mut band.mesh_id[span.clone()];
+        let triangle_ids = &mut band.triangle_id[span.clone()];
+        let bary = &mut band.barycentric[span];
+        // Every pixel of the span is covered: no edge test in this loop, whose only branch is
+        // the depth test.
+        for (j, depth) in depth.iter_mut().enumerate() {
+            let du = (first + j) as f32;
             let inv_z = iz_du * du + iz_row;
             // Comparisons instead of f32::min/max: cheaper, and a NaN fails the depth test.
             let z = 1.0 / inv_z;
             let z = if z > z_max { z_max } else { z };
             let z = if z < z_min { z_min } else { z };
-            if z < depth[k] {
-                depth[k] = z;
-                mesh_ids[k] = mesh_id;
-                triangle_ids[k] = triangle_id;
+            if z < *depth {
+                *depth = z;
+                mesh_ids[j] = mesh_id;
+                triangle_ids[j] = triangle_id;
                 let w1 = unit_clamp((l1_du * du + l1_row) * z);
                 let w2 = unit_clamp((l2_du * du + l2_row) * z);
                 let w0 = 1.0 - w1 - w2;
                 let w0 = if w0 < 0.0 { 0.0 } else { w0 };
-                bary[k] = if MAPPED {
+                bary[j] = if MAPPED {
                     let [m0, m1, m2] = weights;
                     [
                         w0 * m0[0] + w1 * m1[0] + w2 * m2[0],
@@ -226,10 +220,6 @@ fn scan<const MAPPED: bool>(band: &mut Band<'_>, triangle: &ScreenTriangle, mesh
                     [w0, w1, w2]
                 };
             }
-            e0 += step_col[0];
-            e1 += step_col[1];
-            e2 += step_col[2];
-            du += 1.0;
         }
     }
 }
@@ -239,46 +229,76 @@ fn unit_clamp(w: f32) -> f32 {
     if w < 0.0 { 0.0 } else { w }
 }
 
-/// First column offset (< `n_cols`) where all three edge values `e + k · step` are ≥ 0, or
-/// `None`. Short rows are scanned; long ones jump with one division per edge that starts
-/// negative (estimated in f64, then corrected with exact integer steps).
+/// Where one edge lets a row's span start or end, stepped exactly from row to row.
+///
+/// Along a row the edge value is `e + k·step_col` at column offset `k`, and it grows by
+/// `step_row` from one row to the next. With `f = ⌊e / |step_col|⌋` the pixels the edge keeps
+/// are `k ≥ −f` when `step_col > 0` and `k ≤ f` when `step_col < 0` (all or none of the row when
+/// `step_col = 0`). `f` and the remainder `e − f·|step_col|` are carried from row to row as
+/// quotient and remainder (a Bresenham-style step): one division per triangle and edge, none per
+/// row, and the same pixels as testing `e + k·step_col ≥ 0` at every one.
+#[derive(Debug, Clone, Copy, Default)]
+struct ColumnBound {
+    /// `step_col`'s sign: +1 a lower bound, −1 an upper bound, 0 all or nothing.
+    sense: i8,
+    /// `⌊e / |step_col|⌋` and `e − quotient·|step_col|` ∈ `[0, |step_col|)`; for `sense = 0`,
+    /// `e` itself in `remainder` (the row is kept when it is ≥ 0).
+    quotient: i64,
+    remainder: i64,
+    /// `|step_col|` (1 when `sense = 0`).
+    divisor: i64,
+    /// `step_row` as `⌊step_row / divisor⌋` and its remainder; for `sense = 0`, `step_row` in
+    /// `step_remainder`.
+    step_quotient: i64,
+    step_remainder: i64,
+}
+
+impl ColumnBound {
+    fn new(edge: i64, step_col: i64, step_row: i64) -> Self {
+        if step_col == 0 {
+            return Self { sense: 0, quotient: 0, remainder: edge, divisor: 1, step_quotient: 0, step_remainder: step_row };
+        }
+        let divisor = step_col.abs();
+        Self {
+            sense: if step_col > 0 { 1 } else { -1 },
+            quotient: edge.div_euclid(divisor),
+            remainder: edge.rem_euclid(divisor),
+            divisor,
+            step_quotient: step_row.div_euclid(divisor),
+            step_remainder: step_row.rem_euclid(divisor),
+        }
+    }
+
+    #[inline]
+    fn next_row(&mut self) {
+        if self.sense == 0 {
+            self.remainder += self.step_remainder;
+            return;
+        }
+        self.quotient += self.step_quotient;
+        self.remainder += self.step_remainder;
+        if self.remainder >= self.divisor {
+            self.quotient += 1;
+            self.remainder -= self.divisor;
+        }
+    }
+}
+
+/// The columns `first..=last` (offsets from the bounding box's first column, within
+/// `0..=last_col`) where all three edges are ≥ 0 on the current row, or `None`. A triangle's
+/// row is one span (it is convex).
 #[inline]
-fn span_start(e: &[i64; 3], step: &[i64; 3], n_cols: usize) -> Option<usize> {
-    const SCAN_BELOW: usize = 16;
-    if n_cols <= SCAN_BELOW {
-        let [mut e0, mut e1, mut e2] = *e;
-        for k in 0..n_cols {
-            if (e0 | e1 | e2) >= 0 {
-                return Some(k);
-            }
-            e0 += step[0];
-            e1 += step[1];
-            e2 += step[2];
+fn row_span(bounds: &[ColumnBound; 3], last_col: i64) -> Option<(usize, usize)> {
+    let (mut first, mut last) = (0_i64, last_col);
+    for b in bounds {
+        match b.sense {
+            1 => first = first.max(-b.quotient),
+            -1 => last = last.min(b.quotient),
+            _ if b.remainder < 0 => return None,
+            _ => {}
         }
-        return None;
     }
-    let mut k = 0_i64;
-    for i in 0..3 {
-        if e[i] >= 0 {
-            continue;
-        }
-        if step[i] <= 0 {
-            return None;
-        }
-        // Truncation of a positive quotient (no libm `ceil`), then exact correction.
-        let mut ki = ((-e[i]) as f64 / step[i] as f64) as i64;
-        while ki > 0 && e[i] + (ki - 1) * step[i] >= 0 {
-            ki -= 1;
-        }
-        while e[i] + ki * step[i] < 0 {
-            ki += 1;
-        }
-        k = k.max(ki);
-    }
-    if k >= n_cols as i64 || (0..3).any(|i| e[i] + k * step[i] < 0) {
-        return None;
-    }
-    Some(k as usize)
+    (first <= last).then_some((first as usize, last as usize))
 }
 
 #[cfg(test)]
@@ -289,15 +309,32 @@ mod tests {
     use super::*;
 
     #[test]
-    fn span_start_agrees_with_a_scan() {
+    fn row_spans_are_the_pixels_every_edge_keeps() {
+        // Edge values and steps as the scan sets them up: at small and at guard-band scales,
+        // with horizontal edges (step_col = 0) and rows that start or end outside the box.
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         for _ in 0..20_000 {
-            let n_cols = rng.random_range(1..200);
-            let scale = 1_i64 << rng.random_range(0..40);
+            let last_col = rng.random_range(0..200_i64);
+            let scale = 1_i64 << rng.random_range(0..30);
             let e = [0; 3].map(|_| rng.random_range(-200 * scale..200 * scale));
-            let step = [0; 3].map(|_| rng.random_range(-3 * scale..=3 * scale));
-            let scan = (0..n_cols as i64).find(|&k| (0..3).all(|i| e[i] + k * step[i] >= 0)).map(|k| k as usize);
-            assert_eq!(span_start(&e, &step, n_cols), scan, "e {e:?} step {step:?} n {n_cols}");
+            let step_col = [0; 3].map(|_| if rng.random_bool(0.1) { 0 } else { rng.random_range(-3 * scale..=3 * scale) });
+            let step_row = [0; 3].map(|_| rng.random_range(-3 * scale..=3 * scale));
+            let mut bounds = [0, 1, 2].map(|i| ColumnBound::new(e[i], step_col[i], step_row[i]));
+            for row in 0..6_i64 {
+                let kept = |k: i64| (0..3).all(|i| e[i] + row * step_row[i] + k * step_col[i] >= 0);
+                let covered: Vec<i64> = (0..=last_col).filter(|&k| kept(k)).collect();
+                let span = row_span(&bounds, last_col);
+                match span {
+                    None => assert!(covered.is_empty(), "row {row}: e {e:?} col {step_col:?} row {step_row:?}"),
+                    Some((first, last)) => {
+                        let expected: Vec<i64> = (first as i64..=last as i64).collect();
+                        assert_eq!(covered, expected, "row {row}: e {e:?} col {step_col:?} row {step_row:?}");
+                    }
+                }
+                for b in &mut bounds {
+                    b.next_row();
+                }
+            }
         }
     }
 }

@@ -167,12 +167,13 @@ fn scoring_stops_early_only_for_models_that_cannot_win() {
         .map(|p| truth.transform_point(p) + random_unit_vector(&mut rng) * rng.random_range(0.0..0.3) * truth.scaling())
         .collect();
     let threshold = 0.05 * bounding_box_diagonal(&source);
+    let magnitudes = Magnitudes::of(&source, &target);
     let mut cut_short = 0;
     for case in 0..40 {
         let model = if case % 4 == 0 { truth } else { random_similarity(&mut rng) };
-        let full = score(&model, &source, &target, threshold, 0).unwrap();
+        let full = score(&model, &source, &target, threshold, &magnitudes, 0).unwrap();
         for to_beat in [0, 1, full.inliers / 2, full.inliers, full.inliers + 1, full.inliers + 50, source.len()] {
-            match score(&model, &source, &target, threshold, to_beat) {
+            match score(&model, &source, &target, threshold, &magnitudes, to_beat) {
                 Some(s) => assert!(s.inliers == full.inliers && s.cost.to_bits() == full.cost.to_bits(), "case {case}, to_beat {to_beat}"),
                 None => {
                     assert!(full.inliers < to_beat, "case {case}: cut short at to_beat {to_beat} with {} inliers", full.inliers);
@@ -182,6 +183,40 @@ fn scoring_stops_early_only_for_models_that_cannot_win() {
         }
     }
     assert!(cut_short > 0, "the early stop was never taken");
+}
+
+#[test]
+fn the_outlier_test_changes_no_inlier_decision_even_at_the_threshold() {
+    // Targets placed at the threshold itself (relative offsets down to 1e-15, either side), far
+    // from the origin and at small and large scales: the scores and inlier lists must be those of
+    // the exact residual at every point, bit for bit.
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    let mut boundary_points = 0;
+    for case in 0..60 {
+        let mut model = random_similarity(&mut rng);
+        model.set_scaling([1e-3, 1.0, 1e3][case % 3]);
+        let shift = Vector3::repeat([0.0, 10.0, -1e4][case % 3]);
+        let source: Vec<_> = random_points(400, &mut rng).into_iter().map(|p| p + shift).collect();
+        let threshold = 0.05 * bounding_box_diagonal(&source);
+        let target: Vec<_> = source
+            .iter()
+            .map(|p| {
+                let relative = [0.0, 1e-15, -1e-15, 1e-13, -1e-13, 1e-9, 0.5, 2.0][rng.random_range(0..8)];
+                let distance = threshold * model.scaling() * (1.0 + relative);
+                model.transform_point(p) + random_unit_vector(&mut rng) * distance
+            })
+            .collect();
+        let magnitudes = Magnitudes::of(&source, &target);
+        let threshold_sq = threshold * threshold;
+        let exact: Vec<f64> = source.iter().zip(&target).map(|(p, q)| residual_sq(&model, p, q)).collect();
+        let want: Vec<usize> = (0..source.len()).filter(|&i| exact[i] <= threshold_sq).collect();
+        boundary_points += exact.iter().filter(|&&r| (r / threshold_sq - 1.0).abs() < 1e-12).count();
+        let want_cost = want.iter().fold(0.0, |c, &i| c + exact[i]);
+        assert_eq!(collect_inliers(&model, &source, &target, threshold, &magnitudes), want, "case {case}");
+        let got = score(&model, &source, &target, threshold, &magnitudes, 0).unwrap();
+        assert_eq!((got.inliers, got.cost.to_bits()), (want.len(), want_cost.to_bits()), "case {case}");
+    }
+    assert!(boundary_points > 1000, "only {boundary_points} points at the threshold");
 }
 
 #[test]

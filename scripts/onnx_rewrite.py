@@ -18,6 +18,7 @@ import pathlib
 
 import numpy as np
 import onnx
+import onnxruntime as ort
 from onnx import helper, numpy_helper, shape_inference
 
 
@@ -62,14 +63,12 @@ def squeeze_unit_gathers(model: onnx.ModelProto) -> list[str]:
     return replaced
 
 
-def sample_feeds(model_path: pathlib.Path, seed: int = 1) -> dict[str, np.ndarray]:
+def sample_feeds(session: ort.InferenceSession, seed: int = 1) -> dict[str, np.ndarray]:
     """Random inputs of each input's dtype; symbolic dimensions 2 (a batch) or 1500 (vertices).
     `nbr` (refine) gets valid neighbour indices, `proj` a crop projection near the centre."""
-    import onnxruntime as ort
-
     rng = np.random.default_rng(seed)
     feeds = {}
-    for i in ort.InferenceSession(str(model_path), providers=["CPUExecutionProvider"]).get_inputs():
+    for i in session.get_inputs():
         shape = [d if isinstance(d, int) else (2 if "batch" in str(d) else 1500) for d in i.shape]
         if i.name == "nbr":
             feeds[i.name] = rng.integers(0, 1501, (1500, 9)).astype(np.int64)
@@ -87,15 +86,15 @@ def main() -> None:
     ap.add_argument("model", type=pathlib.Path)
     ap.add_argument("out", type=pathlib.Path)
     args = ap.parse_args()
-    import onnxruntime as ort
 
     model = onnx.load(str(args.model))
     replaced = squeeze_unit_gathers(model)
     onnx.checker.check_model(model)
     tmp = args.out.with_suffix(".tmp.onnx")
     onnx.save(model, str(tmp))
-    feeds = sample_feeds(args.model)
-    before = ort.InferenceSession(str(args.model), providers=["CPUExecutionProvider"]).run(None, feeds)
+    original = ort.InferenceSession(str(args.model), providers=["CPUExecutionProvider"])
+    feeds = sample_feeds(original)
+    before = original.run(None, feeds)
     after = ort.InferenceSession(str(tmp), providers=["CPUExecutionProvider"]).run(None, feeds)
     if not all(a.dtype == b.dtype and np.array_equal(a, b) for a, b in zip(before, after)):
         tmp.unlink()

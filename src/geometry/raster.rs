@@ -25,8 +25,9 @@
 //!
 //! Work is split in two passes: every triangle is clipped and projected once, then horizontal
 //! bands of the image are scan-converted in parallel (rayon), each drawing the triangles that
-//! reach it in mesh order, so the image is the same for any number of threads. The inner loop
-//! steps integer edge functions and f32 planes per pixel, with no allocation per triangle (the
+//! reach it in mesh order, so the image is the same for any number of threads. Each row's covered
+//! span comes from the integer edge functions, stepped exactly from row to row, and the inner
+//! loop over it steps f32 planes only, with no allocation per triangle (the
 //! transformed vertices and projected triangles live in scratch vectors that the buffer keeps
 //! between draws). Reuse one buffer ([`RasterBuffer::clear`]) to render many frames: it only
 //! resets the rectangle that was drawn, and it spares the page faults of a fresh allocation.

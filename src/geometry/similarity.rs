@@ -404,7 +404,8 @@ impl Magnitudes {
 /// threshold whichever way the exact residual is rounded; only the points within the bound get
 /// the exact [`residual_sq`]. So inlier decisions and counts are those of [`residual_sq`] bit for
 /// bit.
-struct InlierTest {
+struct InlierTest<'a> {
+    model: &'a Similarity3<f64>,
     m: Matrix3<f64>,
     t: Vector3<f64>,
     /// `(s·threshold + margin)²` and `(s·threshold − margin)²` (0 when the margin is larger), in
@@ -418,27 +419,27 @@ struct InlierTest {
 /// thousands of times the error of either).
 const RESIDUAL_ROUNDING_BOUND: f64 = 1e-12;
 
-impl InlierTest {
-    fn new(model: &Similarity3<f64>, threshold: f64, magnitudes: &Magnitudes) -> Self {
+impl<'a> InlierTest<'a> {
+    fn new(model: &'a Similarity3<f64>, threshold: f64, magnitudes: &Magnitudes) -> Self {
         let s = model.scaling();
         let m = model.isometry.rotation.to_rotation_matrix().into_inner() * s;
         let t = model.isometry.translation.vector;
         let reach = s * threshold;
         let margin = RESIDUAL_ROUNDING_BOUND * (s * magnitudes.source + t.norm() + magnitudes.target + reach);
         let inside = (reach - margin).max(0.0);
-        Self { m, t, outside_sq: (reach + margin) * (reach + margin), inside_sq: inside * inside, threshold_sq: threshold * threshold }
+        Self { model, m, t, outside_sq: (reach + margin) * (reach + margin), inside_sq: inside * inside, threshold_sq: threshold * threshold }
     }
 
     /// Whether `residual_sq(model, p, q) <= threshold²`. A NaN residual is never inside.
     #[inline]
-    fn inside(&self, model: &Similarity3<f64>, p: &Point3<f64>, q: &Point3<f64>) -> bool {
+    fn inside(&self, p: &Point3<f64>, q: &Point3<f64>) -> bool {
         let r = (self.m * p.coords + self.t - q.coords).norm_squared();
         if r < self.inside_sq {
             true
         } else if r > self.outside_sq {
             false
         } else {
-            residual_sq(model, p, q) <= self.threshold_sq
+            residual_sq(self.model, p, q) <= self.threshold_sq
         }
     }
 }
@@ -463,13 +464,13 @@ fn score(
     let n = source.len();
     let mut inliers = 0;
     for (i, (p, q)) in source.iter().zip(target).enumerate() {
-        if test.inside(model, p, q) {
+        if test.inside(p, q) {
             inliers += 1;
         } else if inliers + (n - i - 1) < to_beat {
             return None;
         }
     }
-    let cost = source.iter().zip(target).filter(|(p, q)| test.inside(model, p, q)).fold(0.0, |c, (p, q)| c + residual_sq(model, p, q));
+    let cost = source.iter().zip(target).filter(|(p, q)| test.inside(p, q)).fold(0.0, |c, (p, q)| c + residual_sq(model, p, q));
     Some(Score { model: *model, inliers, cost })
 }
 
@@ -481,7 +482,7 @@ fn collect_inliers(
     magnitudes: &Magnitudes,
 ) -> Vec<usize> {
     let test = InlierTest::new(model, threshold, magnitudes);
-    (0..source.len()).filter(|&i| test.inside(model, &source[i], &target[i])).collect()
+    (0..source.len()).filter(|&i| test.inside(&source[i], &target[i])).collect()
 }
 
 /// Draws needed for `config.confidence` given `inliers` of `n`, capped at `max_iterations`.

@@ -32,6 +32,7 @@
 
 pub mod lift;
 pub mod modes;
+pub mod networks;
 pub mod outputs;
 pub mod photo;
 pub mod pose;
@@ -39,7 +40,6 @@ pub mod rgbod;
 pub mod shape;
 
 use std::cell::Cell;
-use std::path::Path;
 use std::time::Instant;
 
 use image::RgbImage;
@@ -49,6 +49,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 pub use self::modes::{DepthMap, DepthMode, DepthSource, NocsMap, NocsMode, NocsSource, PredictModes};
+pub use self::networks::{DetectorChoice, LoadedModels, ModelsRequest, Networks, ShippedNetworks};
 
 use self::lift::{lift_mesh, LiftConfig, LiftResult};
 use self::pose::{correspondences_from, solve_pose, NocsSamples, PoseConfig, PoseResult};
@@ -56,161 +57,13 @@ use self::rgbod::{correct_depth, DepthCorrection, DepthPoint};
 use self::shape::{mesh_from_voxel_logits, ShapeConfig, ShapeResult};
 use super::crop::{crop_detection, Crop, CropConfig, CropWindow, PixelBox};
 use super::detector::Detection;
-use super::models::msos::{MsosModel, MsosOutput};
-use super::models::nocs::NocsModel;
-use super::models::refine::RefineModel;
+use super::models::msos::MsosOutput;
 use super::refine::CropProjection;
-use super::models::detector::DetectorModel;
-use super::runtime::{Runtime, RuntimeConfig};
 use super::targets::{depth_from_z_noce, focal_px, radius_from_r_norm};
 use super::PipelineError;
 use crate::dataset::Category;
 use crate::geometry::raster::{RasterBuffer, RasterConfig};
 use crate::geometry::{ImageSize, Intrinsics, TriMesh};
-
-/// The two per-crop networks, as the pipeline needs them. [`ShippedNetworks`] runs the ONNX
-/// models; tests substitute exact answers. `Sync`: the per-object stages run in parallel and
-/// call [`Networks::refine`] from several threads.
-pub trait Networks: Sync {
-    /// Side `P` of the crops both networks take.
-    fn crop_size(&self) -> usize;
-    /// Side `V` of the MSOS voxel grid.
-    fn voxel_size(&self) -> usize;
-    /// MSOS outputs, one per crop.
-    fn msos(&self, crops: &[&[f32]]) -> Result<Vec<MsosOutput>, PipelineError>;
-    /// NOCS colours `[3, P, P]` of each crop for its category.
-    fn nocs(&self, crops: &[&[f32]], categories: &[Category]) -> Result<Vec<Vec<f32>>, PipelineError>;
-    /// Whether [`Networks::refine`] can run (the pipeline refuses to run with
-    /// [`PredictConfig::refine_mesh`] when it cannot, rather than skip the stage silently).
-    fn has_refinement(&self) -> bool {
-        false
-    }
-    /// The graph-conv refinement of a cubified mesh `M_norm` for its crop `[4, P, P]`
-    /// ([`crate::pipeline::models::refine`]).
-    fn refine(&self, crop: &[f32], mesh_in_view: &TriMesh, projection: &CropProjection) -> Result<TriMesh, PipelineError> {
-        let _ = (crop, mesh_in_view, projection);
-        Err(PipelineError::Predict("these networks have no refinement model".to_owned()))
-    }
-}
-
-/// `msos.onnx`, `nocs.onnx` and (unless left out) `refine.onnx` of a models folder.
-#[derive(Debug)]
-pub struct ShippedNetworks {
-    pub msos: MsosModel,
-    pub nocs: NocsModel,
-    pub refine: Option<RefineModel>,
-}
-
-impl ShippedNetworks {
-    /// Loads `DIR/msos.onnx`, `DIR/nocs.onnx` and, with `with_refinement`, `DIR/refine.onnx`,
-    /// and checks they take the same crop size (and refine the MSOS model's voxel grid).
-    pub fn load(runtime: &Runtime, dir: &Path, with_refinement: bool) -> Result<Self, PipelineError> {
-        let msos = MsosModel::load(runtime, &dir.join("msos.onnx"))?;
-        let nocs = NocsModel::load(runtime, &dir.join("nocs.onnx"))?;
-        let mismatch = |file: &str, problem: String| PipelineError::Contract { path: dir.join(file), problem };
-        if msos.crop_size() != nocs.crop_size() {
-            return Err(mismatch("nocs.onnx", format!("takes {} px crops but msos.onnx takes {} px", nocs.crop_size(), msos.crop_size())));
-        }
-        let refine = if with_refinement { Some(RefineModel::load(runtime, &dir.join("refine.onnx"))?) } else { None };
-        if let Some(refine) = &refine {
-            if refine.crop_size() != msos.crop_size() {
-                return Err(mismatch("refine.onnx", format!("takes {} px crops but msos.onnx takes {} px", refine.crop_size(), msos.crop_size())));
-            }
-            if refine.voxel_size() != msos.voxel_size() {
-                return Err(mismatch("refine.onnx", format!("refines {}³ cubified meshes but msos.onnx predicts {}³ voxels", refine.voxel_size(), msos.voxel_size())));
-            }
-        }
-        Ok(Self { msos, nocs, refine })
-    }
-}
-
-/// What a command needs loaded: ONNX Runtime (found by `runtime`) and, from the models folder
-/// `dir`, the shipped networks, with `refine.onnx` when `refine`; and the detector `detector`
-/// names ([`DetectorChoice`]).
-#[derive(Debug, Clone, Copy)]
-pub struct ModelsRequest<'a> {
-    pub runtime: &'a RuntimeConfig,
-    pub dir: &'a Path,
-    pub refine: bool,
-    pub detector: DetectorChoice<'a>,
-}
-
-/// Which detector a run loads.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum DetectorChoice<'a> {
-    /// None: the detections come from elsewhere.
-    None,
-    /// The models folder's `detector.onnx`.
-    Folder,
-    /// This file (e.g. `models/detector2/detector.onnx`), whichever models folder the networks
-    /// come from.
-    File(&'a Path),
-}
-
-impl<'a> DetectorChoice<'a> {
-    /// `File(path)` when a file is given, else `Folder`; `None` when `wanted` is false.
-    pub fn new(wanted: bool, file: Option<&'a Path>) -> Self {
-        match (wanted, file) {
-            (false, _) => Self::None,
-            (true, Some(path)) => Self::File(path),
-            (true, None) => Self::Folder,
-        }
-    }
-}
-
-/// ONNX Runtime and the models of a run, loaded once: the one place `msos predict`,
-/// `msos batch` and `msos check-models` load them.
-#[derive(Debug)]
-pub struct LoadedModels {
-    pub runtime: &'static Runtime,
-    pub networks: ShippedNetworks,
-    pub detector: Option<DetectorModel>,
-}
-
-impl LoadedModels {
-    /// Loads the runtime, then the networks, then the detector if asked for; every contract
-    /// is checked and errors name the file.
-    pub fn load(request: &ModelsRequest<'_>) -> Result<Self, PipelineError> {
-        let runtime = Runtime::global(request.runtime)?;
-        let networks = ShippedNetworks::load(runtime, request.dir, request.refine)?;
-        let detector = match request.detector {
-            DetectorChoice::None => None,
-            DetectorChoice::Folder => Some(DetectorModel::load(runtime, &request.dir.join("detector.onnx"))?),
-            DetectorChoice::File(path) => Some(DetectorModel::load(runtime, path)?),
-        };
-        Ok(Self { runtime, networks, detector })
-    }
-
-    /// The prediction settings for these networks: their crop size, the mesh refinement when
-    /// `refine.onnx` was loaded, the RANSAC draws seeded by `seed`.
-    pub fn predict_config(&self, seed: u64) -> PredictConfig {
-        PredictConfig { refine_mesh: self.networks.refine.is_some(), ..PredictConfig::new(self.networks.crop_size(), seed) }
-    }
-}
-
-impl Networks for ShippedNetworks {
-    fn crop_size(&self) -> usize {
-        self.msos.crop_size()
-    }
-    fn voxel_size(&self) -> usize {
-        self.msos.voxel_size()
-    }
-    fn msos(&self, crops: &[&[f32]]) -> Result<Vec<MsosOutput>, PipelineError> {
-        self.msos.predict(crops)
-    }
-    fn nocs(&self, crops: &[&[f32]], categories: &[Category]) -> Result<Vec<Vec<f32>>, PipelineError> {
-        self.nocs.predict(crops, categories)
-    }
-    fn has_refinement(&self) -> bool {
-        self.refine.is_some()
-    }
-    fn refine(&self, crop: &[f32], mesh_in_view: &TriMesh, projection: &CropProjection) -> Result<TriMesh, PipelineError> {
-        match &self.refine {
-            Some(refine) => refine.refine(crop, mesh_in_view, projection),
-            None => Err(PipelineError::Predict("refine.onnx was not loaded".to_owned())),
-        }
-    }
-}
 
 /// Settings of the whole pipeline.
 #[derive(Debug, Clone, Copy, PartialEq)]

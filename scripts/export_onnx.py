@@ -25,7 +25,7 @@ import msos_nets as nets  # noqa: E402
 import onnx_rewrite  # noqa: E402
 
 # Exported name and contract of each trained model (`train.py --model`).
-CONTRACTS = {"msos": "msos/1", "nocs": "nocs/1", "refine": "refine/1", "detector": "detector/1", "detector2": "detector/2"}
+CONTRACTS = {"msos": "msos/1", "msos2": "msos/2", "nocs": "nocs/1", "refine": "refine/1", "detector": "detector/1", "detector2": "detector/2"}
 # detector/2's default score threshold (models/README.md gives the calibration it was read from).
 DETECTOR2_SCORE_THRESHOLD = 0.3
 CLASS_NAMES = "bottle,bowl,camera,can,laptop,mug"
@@ -47,6 +47,20 @@ class MsosExport(torch.nn.Module):
     def forward(self, crop):
         voxels, z_noce, r_norm, _features = self.net(crop)
         return voxels, z_noce, r_norm
+
+
+class Msos2Export(torch.nn.Module):
+    """msos/2: voxel logits, z_noce and r_crop. The NOCS head the encoder was trained with
+    (`MsosNetV2`) is left out: the separate nocs/1 model is the better NOCS map so far
+    (models/README.md)."""
+
+    def __init__(self, net):
+        super().__init__()
+        self.net = net
+
+    def forward(self, crop):
+        voxels, z_noce, r_crop, _nocs = self.net(crop)
+        return voxels, z_noce, r_crop
 
 
 class RefineExport(torch.nn.Module):
@@ -86,6 +100,12 @@ def build(name: str, meta: dict):
                              "r_norm": {0: "batch"}},
                     sample=(torch.randn(2, 4, crop, crop),))
         return net, MsosExport(net), spec
+    if name == "msos2":
+        net = nets.MsosNetV2(crop, meta.get("voxel_size", 32))
+        outputs = ["voxel_logits", "z_noce", "r_crop"]
+        spec = dict(inputs=["crop"], outputs=outputs, dynamic={n: {0: "batch"} for n in ["crop", *outputs]},
+                    sample=(torch.randn(2, 4, crop, crop),))
+        return net, Msos2Export(net), spec
     if name == "nocs":
         net = nets.NocsNet()
         spec = dict(inputs=["crop"], outputs=["nocs"], dynamic={"crop": {0: "batch"}, "nocs": {0: "batch"}},

@@ -6,6 +6,10 @@ Inputs are produced by the Rust crop code (`msos crops`), never re-implemented h
 
 * `MsosNet`   crop [N,4,P,P] -> voxel logits [N,V,V,V] (normalised view frame, grid over
               [-0.5,0.5]^3, index [z][y][x]), z_noce [N], r_norm [N], features [N,C,P/8,P/8]
+              (contract msos/1)
+* `MsosNetV2` crop [N,4,P,P] -> voxel logits, z_noce, r_crop [N] (the radius's projection over
+              the crop window's side, observable from the crop whatever the focal length) and
+              NOCS [N,18,P,P], from one shared encoder (contract msos/2)
 * `RefineNet` crop [1,4,P,P], cubified mesh vertices [V,3] (normalised view frame), neighbour
               list [V,K], crop projection [1,5] -> refined vertices [V,3]: graph-conv stages
               with image features sampled at the vertices' projections (Mesh R-CNN)
@@ -31,6 +35,14 @@ SYMMETRIC_CLASS_IDS = (1, 2, 4)  # bottle, bowl, can: symmetric about the object
 # typical values; the exported graph outputs the plain values (exp applied inside).
 Z_NOCE_REF = 0.003
 R_NORM_REF = 0.1
+# msos/2's radius, r_crop = R·f / (Z·H_o), is about 1 / (2 · 1.15) for an object that fills its box.
+R_CROP_REF = 0.45
+
+
+def r_crop_from_r_norm(r_norm, tau, focal_px, crop_size: int):
+    """r_crop = r_norm · f / H_o, with H_o = τ·P the crop window's side in image pixels
+    (src/pipeline/targets.rs has the Rust twin)."""
+    return r_norm * focal_px / (tau * crop_size)
 
 
 class BasicBlock(nn.Module):
@@ -71,6 +83,13 @@ class Encoder(nn.Module):
         mid = self.stage3(x)  # stride 8
         return mid, self.stage4(mid)  # stride 16
 
+    def pyramid(self, x):
+        """Every stage's output: strides 2 (stage 1), 4, 8 and 16, widths w, 2w, 4w, 8w."""
+        s1 = self.stage1(self.stem(x))
+        s2 = self.stage2(s1)
+        s3 = self.stage3(s2)
+        return s1, s2, s3, self.stage4(s3)
+
 
 class MsosNet(nn.Module):
     """Shared encoder, voxel head (FC -> 48x4^3 -> 3 transposed 3-D convs -> V^3) and Z head."""
@@ -108,6 +127,58 @@ class MsosNet(nn.Module):
         z_noce = Z_NOCE_REF * torch.exp(log_z)
         r_norm = R_NORM_REF * torch.exp(log_r)
         return voxels, z_noce, r_norm, mid
+
+
+class MsosNetV2(nn.Module):
+    """msos/2: the paper's shared encoder. One ResNet-18-layout encoder feeds the voxel head and
+    the depth/radius head (as `MsosNet`) and a U-Net decoder to the NOCS map (as `NocsNet`'s
+    output: 18 sigmoid channels, xyz per class, predicted at stride 2 and upsampled to the crop). The radius head
+    predicts `r_crop` (R·f / (Z·H_o)), which a crop shows whatever the camera's focal length,
+    where msos/1's `r_norm = R / Z` does not."""
+
+    def __init__(self, crop_size: int = 128, voxel_size: int = 32, width: int = 24):
+        super().__init__()
+        assert voxel_size == 32, "the voxel head upsamples 4 -> 32"
+        assert crop_size % 16 == 0, "the encoder's stride is 16"
+        self.crop_size = crop_size
+        self.voxel_size = voxel_size
+        w = width
+        self.encoder = Encoder(4, w)
+        c = self.encoder.out_channels
+        s = crop_size // 16
+        self.reduce = nn.Sequential(nn.Conv2d(c, 64, 1, bias=False), nn.BatchNorm2d(64), nn.ReLU(inplace=True))
+        self.voxel_fc = nn.Sequential(nn.Linear(64 * s * s, 256), nn.ReLU(inplace=True), nn.Linear(256, 48 * 4 * 4 * 4), nn.ReLU(inplace=True))
+        self.voxel_up = nn.Sequential(
+            nn.ConvTranspose3d(48, 32, 4, 2, 1), nn.BatchNorm3d(32), nn.ReLU(inplace=True),
+            nn.ConvTranspose3d(32, 16, 4, 2, 1), nn.BatchNorm3d(16), nn.ReLU(inplace=True),
+            nn.ConvTranspose3d(16, 1, 4, 2, 1),
+        )
+        self.z_head = nn.Sequential(
+            nn.Conv2d(c, 64, 3, 1, 1, bias=False), nn.BatchNorm2d(64), nn.ReLU(inplace=True), nn.Flatten(),
+            nn.Linear(64 * s * s, 128), nn.ReLU(inplace=True), nn.Linear(128, 2),
+        )
+        self.u8 = ConvBnRelu(8 * w + 4 * w, 4 * w)
+        self.u4 = ConvBnRelu(4 * w + 2 * w, 2 * w)
+        self.u2 = ConvBnRelu(2 * w + w, w)
+        # The NOCS map at stride 2, upsampled bilinearly to P: a full-resolution layer would be a
+        # sixth of the whole network's cost.
+        self.nocs_head = nn.Conv2d(w, 3 * NUM_CLASSES, 3, 1, 1)
+
+    def forward_raw(self, x):
+        s1, s2, s3, top = self.encoder.pyramid(x)
+        r = self.reduce(top).flatten(1)
+        voxels = self.voxel_up(self.voxel_fc(r).view(-1, 48, 4, 4, 4))[:, 0]
+        z = self.z_head(top)
+        up = lambda t: F.interpolate(t, scale_factor=2.0, mode="nearest")  # noqa: E731
+        y = self.u8(torch.cat([up(top), s3], 1))
+        y = self.u4(torch.cat([up(y), s2], 1))
+        y = self.u2(torch.cat([up(y), s1], 1))
+        nocs = F.interpolate(self.nocs_head(y), scale_factor=2.0, mode="bilinear", align_corners=False)
+        return voxels, z[:, 0], z[:, 1], torch.sigmoid(nocs)
+
+    def forward(self, x):
+        voxels, log_z, log_r, nocs = self.forward_raw(x)
+        return voxels, Z_NOCE_REF * torch.exp(log_z), R_CROP_REF * torch.exp(log_r), nocs
 
 
 def project_to_crop(verts: torch.Tensor, proj: torch.Tensor) -> torch.Tensor:

@@ -6,6 +6,7 @@ Setup (once, into a project-local venv; torch from PyPI is ~3 GB with its CUDA w
 Usage:
     .venv/bin/python scripts/train.py --model msos     --data DATA/crops --out runs/msos     --epochs 12
     .venv/bin/python scripts/train.py --model nocs     --data DATA/crops --out runs/nocs     --epochs 12
+    .venv/bin/python scripts/train.py --model msos2    --data DATA/crops --out runs/msos2    --epochs 8   (msos/2: shared encoder, MSOS + NOCS)
     .venv/bin/python scripts/train.py --model detector --data DATA/detector --out runs/detector --epochs 15
     .venv/bin/python scripts/train.py --model refine   --data DATA/crops --out runs/refine   --epochs 6 --batch 16
     .venv/bin/python scripts/train.py --model detector2 --data DATA/detector2 --out runs/detector2 --epochs 8 --batch 16 \
@@ -34,7 +35,7 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 import msos_nets as nets  # noqa: E402
 import detector2_data  # noqa: E402
 
-LOSS_WEIGHTS = {"voxel": 3.0, "z": 30.0, "r": 30.0, "mesh": 1.0}
+LOSS_WEIGHTS = {"voxel": 3.0, "z": 30.0, "r": 30.0, "mesh": 1.0, "nocs": 10.0}
 # The refinement stage's mesh losses (Mesh R-CNN: chamfer, normal, edge), computed with lengths in
 # voxels of the 32^3 grid so the three terms are of one order; Mesh R-CNN's Pix3D weights for
 # normal (0.1) and a lighter edge weight (0.2), which only regularises.
@@ -97,6 +98,19 @@ def msos_loss(model, batch):
     l_r = F.smooth_l1_loss(log_r, torch.log(batch["r_norm"] / nets.R_NORM_REF), beta=0.05)
     total = LOSS_WEIGHTS["voxel"] * l_vox + LOSS_WEIGHTS["z"] * l_z + LOSS_WEIGHTS["r"] * l_r
     return total, {"voxel": l_vox.item(), "z": l_z.item(), "r": l_r.item()}
+
+
+def msos2_loss(model, batch):
+    """msos/2: the msos/1 terms, the radius as r_crop, and the NOCS term on the shared encoder."""
+    voxels, log_z, log_r, nocs = model.forward_raw(batch["input"])
+    l_vox = F.binary_cross_entropy_with_logits(voxels, batch["voxels"].float())
+    l_z = F.smooth_l1_loss(log_z, torch.log(batch["z_noce"] / nets.Z_NOCE_REF), beta=0.05)
+    r_crop = nets.r_crop_from_r_norm(batch["r_norm"], batch["tau"], batch["focal_px"], model.crop_size)
+    l_r = F.smooth_l1_loss(log_r, torch.log(r_crop / nets.R_CROP_REF), beta=0.05)
+    l_nocs = nocs_loss(nocs, batch["nocs"].float() / 255.0, batch["nocs_valid"].float(), batch["class_id"])
+    total = (LOSS_WEIGHTS["voxel"] * l_vox + LOSS_WEIGHTS["z"] * l_z + LOSS_WEIGHTS["r"] * l_r
+             + LOSS_WEIGHTS["nocs"] * l_nocs)
+    return total, {"voxel": l_vox.item(), "z": l_z.item(), "r": l_r.item(), "nocs": l_nocs.item()}
 
 
 def nocs_step_loss(model, batch):
@@ -221,6 +235,8 @@ def make_refine(meta):
 MODELS = {
     "msos": ("crops", lambda meta: nets.MsosNet(meta["crop_size"], meta["voxel_size"]), msos_loss,
              ["input", "voxels", "z_noce", "r_norm"]),
+    "msos2": ("crops", lambda meta: nets.MsosNetV2(meta["crop_size"], meta["voxel_size"]), msos2_loss,
+              ["input", "voxels", "z_noce", "r_norm", "tau", "focal_px", "nocs", "nocs_valid", "class_id"]),
     "nocs": ("crops", lambda meta: nets.NocsNet(), nocs_step_loss, ["input", "nocs", "nocs_valid", "class_id"]),
     "detector": ("detector", lambda meta: nets.DetectorNet(), detector_loss, ["image", "labels", "boundary"]),
     "refine": ("refine", make_refine, refine_loss, None),

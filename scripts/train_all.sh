@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Reproduces the shipped models from nothing: synthetic data, training shards, training, export,
-# and the validation figures of models/README.md. CPU only; about two hours on 2 cores.
+# and the validation figures of models/README.md. CPU only; about four hours on 2 cores.
 #
 #   bash scripts/train_all.sh [WORK_DIR]        (default WORK_DIR: ./work)
 #
@@ -45,18 +45,22 @@ $msos synth --out "$work/synth_train2" --split train --scenes 960 --frames-per-s
 # The photo bank: real photographs as textures for synth v2 (and negatives for detector/2).
 bash scripts/photo_bank/build.sh "$work/photos"
 
-# The shipped msos and nocs models: from scratch on the crops of two sets side by side (one
-# folder of both sets' shards): synth v2 with photographs and per-frame focal lengths (seed 12),
-# and the v1 set of seed 2. Trained side by side with one thread each (2 cores); a 2-thread
-# process next to anything else slows down many times over (docs/architecture.md §6).
+# The shipped msos (msos/2) and nocs models: from scratch on the crops of two sets side by side
+# (one folder of both sets' shards): synth v2 with photographs and per-frame focal lengths (seed
+# 12), and the v1 set of seed 2. The nocs model takes 96 px crops (1 thread, ~38 min); then the
+# msos/2 model (shared encoder, trained with a NOCS head it does not export) takes 128 px crops,
+# alone with 2 threads (~77 min). A 2-thread process next to anything else slows down many times
+# over (docs/architecture.md §6).
 $msos synth --out "$work/t12/v2" --split train --scenes 1500 --frames-per-scene 2 --seed 12 \
   --photos "$work/photos" --focal-px 400:1600
 $msos crops "$work/t12/v2" --split train --out "$work/t12/crops_v2" --size 96 --detector none
 $msos crops "$work/synth_train2" --split train --out "$work/t12/crops_v1" --size 96 --detector none
 mix_shards crops "$work/t12/crops_mix" "$work/t12/crops_v1" "$work/t12/crops_v2"
-$py scripts/train.py --model msos --data "$work/t12/crops_mix" --out "$work/runs/msos_mix" --epochs 6 --lr 2e-3 --threads 1 &
-$py scripts/train.py --model nocs --data "$work/t12/crops_mix" --out "$work/runs/nocs_mix" --epochs 6 --lr 2e-3 --threads 1 &
-wait
+$py scripts/train.py --model nocs --data "$work/t12/crops_mix" --out "$work/runs/nocs_mix" --epochs 6 --lr 2e-3 --threads 1
+$msos crops "$work/t12/v2" --split train --out "$work/m2/crops_v2" --size 128 --detector none
+$msos crops "$work/synth_train2" --split train --out "$work/m2/crops_v1" --size 128 --detector none
+mix_shards crops "$work/m2/mix" "$work/m2/crops_v1" "$work/m2/crops_v2"
+$py scripts/train.py --model msos2 --data "$work/m2/mix" --out "$work/m2/runs/msos2" --epochs 6 --lr 2e-3 --threads 2 --seed 0
 # The detector: 10 epochs, then 8 more from those weights with a fresh schedule at lr 1e-3, then
 # 12 more at lr 5e-4 (each stage was run after looking at the previous one's validation figures).
 $py scripts/train.py --model detector --data "$work/crops" --out "$work/runs/detector" --epochs 10 --batch 8 --threads 2
@@ -86,7 +90,7 @@ $py scripts/train.py "${det2[@]}" --out "$work/runs/detector2_s3" --epochs 4 --l
 # The graph-conv refinement: 2 epochs, batch 16, lr 1e-3, 1 thread (~8 crops/s here).
 $py scripts/train.py --model refine --data "$work/crops" --out "$work/runs/refine" --epochs 2 --batch 16 --lr 1e-3 --threads 1
 
-$py scripts/export_onnx.py --checkpoint "$work/runs/msos_mix/last.pt" --out models/msos.onnx --data-seed 2,12
+$py scripts/export_onnx.py --checkpoint "$work/m2/runs/msos2/last.pt" --out models/msos.onnx --data-seed 2,12
 $py scripts/export_onnx.py --checkpoint "$work/runs/refine/last.pt" --out models/refine.onnx --data-seed $train_seed
 $py scripts/export_onnx.py --checkpoint "$work/runs/nocs_mix/last.pt" --out models/nocs.onnx --data-seed 2,12
 $py scripts/export_onnx.py --checkpoint "$work/runs/detector_ft2/last.pt" --out models/detector.onnx --data-seed $train_seed

@@ -14,7 +14,8 @@ use super::batch::LayoutArg;
 use crate::eval::networks::{nocs_error, relative_error, spread, voxel_iou, Spread};
 use crate::io::atomic::write_atomic;
 use crate::pipeline::batch::instance_mask;
-use crate::pipeline::crop::CropConfig;
+use crate::pipeline::crop::{crop_detection, CropConfig};
+use crate::pipeline::models::CropInput;
 use crate::eval::detection::{match_masks, LabelledMask, MaskMatches};
 use crate::io::detections::{read_detections, DetectionOptions};
 use crate::io::photo::read_photo;
@@ -29,7 +30,8 @@ use crate::pipeline::models::default_models_dir;
 use crate::pipeline::predict::{DetectorChoice, LoadedModels, ModelsRequest};
 use crate::pipeline::runtime::{Device, RuntimeConfig};
 use crate::pipeline::targets::{depth_from_z_noce, mesh_in_view, radius_from_r_norm};
-use crate::pipeline::training::{instance_sample, SampleConfig};
+use crate::dataset::Category;
+use crate::pipeline::training::{instance_sample, InstanceSample, SampleConfig};
 
 /// Measure the networks' accuracy on a data set made by `msos synth` (use a seed not used for
 /// training): detector mask IoU and recall, depth Z and radius R relative errors, voxel IoU,
@@ -240,6 +242,11 @@ struct RealPhotoFigures {
     positive_objects_best_iou: Vec<(String, String, f64)>,
 }
 
+/// A sample's crop as the networks take it.
+fn input_of(category: Category, s: &InstanceSample) -> CropInput<'_> {
+    CropInput { input: &s.input, category, focal_px: f64::from(s.focal_px), window_side_px: s.window.side_px }
+}
+
 pub fn run(args: CheckModelsArgs) -> anyhow::Result<super::ExitCode> {
     let dir = args.models.clone().unwrap_or_else(default_models_dir);
     let runtime = RuntimeConfig { library_path: args.ort_lib.clone(), threads: None, device: args.device };
@@ -262,6 +269,7 @@ pub fn run(args: CheckModelsArgs) -> anyhow::Result<super::ExitCode> {
         bail!("no frames in {}", spec.split_dir.display());
     }
     let config = SampleConfig { crop: CropConfig::new(msos.crop_size()), voxel_size: msos.voxel_size(), min_pixels: 150 };
+    let nocs_config = (nocs.crop_size() != msos.crop_size()).then(|| SampleConfig { crop: CropConfig::new(nocs.crop_size()), ..config });
     let options = ReadOptions { coord: true, depth: DepthChoice::Skip, gt: GtChoice::Required };
 
     let mut figures = Figures { frames: frames.len(), ..Figures::default() };
@@ -282,15 +290,29 @@ pub fn run(args: CheckModelsArgs) -> anyhow::Result<super::ExitCode> {
             if let Ok(sample) = instance_sample(&frame, instance, &mesh, &config)? {
                 let pose = instance.gt.as_ref().context("GT required")?.camera_from_object()?;
                 let gt_in_view = mesh_in_view(&mesh, &pose)?;
-                samples.push((instance.category, sample, gt_in_view));
+                // The refinement's own crop, from the same window, when it takes another size.
+                let refine_input = if refine.crop_size() == msos.crop_size() {
+                    None
+                } else {
+                    let mask = instance_mask(&frame, instance.instance_id);
+                    let own = crop_detection(frame.color.as_raw(), &mask, frame.color.width(), frame.color.height(), &sample.bbox, &CropConfig::new(refine.crop_size()))
+                        .context("cutting the refinement's crop")?;
+                    Some(own.input)
+                };
+                // The NOCS network's own sample (its crop and GT map), when it takes another size.
+                let nocs_sample = match &nocs_config {
+                    None => None,
+                    Some(config) => Some(instance_sample(&frame, instance, &mesh, config)?.map_err(|skip| anyhow::anyhow!("NOCS sample skipped: {skip:?}"))?),
+                };
+                samples.push((instance.category, sample, gt_in_view, refine_input, nocs_sample));
             }
         }
         if !samples.is_empty() {
-            let crops: Vec<&[f32]> = samples.iter().map(|(_, s, _)| s.input.as_slice()).collect();
-            let categories: Vec<_> = samples.iter().map(|(c, _, _)| *c).collect();
+            let crops: Vec<CropInput<'_>> = samples.iter().map(|(c, s, ..)| input_of(*c, s)).collect();
+            let nocs_crops: Vec<CropInput<'_>> = samples.iter().map(|(c, s, _, _, n)| input_of(*c, n.as_ref().unwrap_or(s))).collect();
             let outputs = msos.predict(&crops)?;
-            let nocs_out = nocs.predict(&crops, &categories)?;
-            for (((category, sample, gt_in_view), out), nocs_pred) in samples.iter().zip(&outputs).zip(&nocs_out) {
+            let nocs_out = nocs.predict(&nocs_crops)?;
+            for (((category, sample, gt_in_view, refine_input, nocs_sample), out), nocs_pred) in samples.iter().zip(&outputs).zip(&nocs_out) {
                 let (tau, f) = (f64::from(sample.tau), f64::from(sample.focal_px));
                 let z = depth_from_z_noce(out.z_noce, tau, f);
                 z_err.push(relative_error(z, f64::from(sample.depth_m)));
@@ -304,7 +326,7 @@ pub fn run(args: CheckModelsArgs) -> anyhow::Result<super::ExitCode> {
                     Err(_) => figures.empty_shapes += 1,
                     Ok(shape) => {
                         let projection = CropProjection::new(&sample.window, &frame.intrinsics, out.r_norm).context("crop projection")?;
-                        let mesh = refine.refine(&sample.input, &shape.mesh_in_view, &projection)?;
+                        let mesh = refine.refine(refine_input.as_deref().unwrap_or(&sample.input), &shape.mesh_in_view, &projection)?;
                         let size = crate::geometry::ImageSize::new(frame.color.width(), frame.color.height());
                         let r = radius_from_r_norm(out.r_norm, z);
                         if let Ok(lifted) = lift_mesh(&mesh, &sample.bbox, &frame.intrinsics, size, z, r, &LiftConfig::default()) {
@@ -314,8 +336,9 @@ pub fn run(args: CheckModelsArgs) -> anyhow::Result<super::ExitCode> {
                         refined.push(shape_metrics(&mesh, gt_in_view, &metrics_config, &mut rng)?);
                     }
                 }
-                let gt: Vec<f32> = sample.nocs.iter().map(|&v| f32::from(v) / 255.0).collect();
-                let valid: Vec<bool> = sample.nocs_valid.iter().map(|&v| v != 0).collect();
+                let nocs_sample = nocs_sample.as_ref().unwrap_or(sample);
+                let gt: Vec<f32> = nocs_sample.nocs.iter().map(|&v| f32::from(v) / 255.0).collect();
+                let valid: Vec<bool> = nocs_sample.nocs_valid.iter().map(|&v| v != 0).collect();
                 if let Some(e) = nocs_error(nocs_pred, &gt, &valid, category.is_symmetric()) {
                     noc.push(e);
                 }

@@ -7,6 +7,11 @@
 //!   (the crop is square, so one focal length serves both axes).
 //! * **Normalised radius**: `r_norm = R / Z`, with `R = s / 2` the radius of the object's
 //!   bounding sphere in metres (`s` = metric box diagonal, the NOCS scale).
+//! * **Crop-relative radius** (what a `msos/2` network predicts): `r_crop = R·f / (Z·H_o)
+//!   = r_norm·f / H_o`, the sphere's projected radius over the crop window's side. A crop shows
+//!   it whatever the focal length; `r_norm` it does not (the same crop comes from a near object
+//!   under a short lens and a far one under a long lens), so `r_norm` is recovered from
+//!   `r_crop` with the window's side and `f`.
 //! * **Normalised view frame**: the camera's axes, origin at the object centre, lengths divided
 //!   by `s`: a point of the NOCS object frame maps by the rotation of `camera_from_object` only.
 //!   Voxel targets and predicted meshes live here, on a grid over `[-0.5, 0.5]³`.
@@ -34,6 +39,16 @@ pub fn depth_from_z_noce(z_noce: f64, tau: f64, focal_px: f64) -> f64 {
 /// `r_norm = R / Z`.
 pub fn r_norm(radius_m: f64, depth_m: f64) -> f64 {
     radius_m / depth_m
+}
+
+/// `r_crop = r_norm · f / H_o`, with `H_o` the crop window's side in pixels (`τ·P`).
+pub fn r_crop(r_norm: f64, focal_px: f64, window_side_px: f64) -> f64 {
+    r_norm * focal_px / window_side_px
+}
+
+/// `r_norm = r_crop · H_o / f`.
+pub fn r_norm_from_r_crop(r_crop: f64, focal_px: f64, window_side_px: f64) -> f64 {
+    r_crop * window_side_px / focal_px
 }
 
 /// `R = r_norm · Z`, in metres.
@@ -75,6 +90,21 @@ mod tests {
             assert!((depth_from_z_noce(zn, tau, f) - z).abs() < 1e-12);
             let r = 0.11;
             assert!((radius_from_r_norm(r_norm(r, z), z) - r).abs() < 1e-12);
+            let side = tau * 128.0;
+            assert!((r_norm_from_r_crop(r_crop(r_norm(r, z), f, side), f, side) - r_norm(r, z)).abs() < 1e-15);
+        }
+    }
+
+    #[test]
+    fn r_crop_is_what_the_crop_shows_under_any_lens() {
+        // A sphere of radius R at depth Z under focal length f: its box is 2·R·f/Z pixels and
+        // the window 1.15 times that. r_norm = R/Z changes with the lens for the same crop;
+        // r_crop does not: 1 / (2 · 1.15).
+        let radius_m = 0.08;
+        for &(f, z) in &[(400.0, 0.5), (591.0, 1.1), (1600.0, 3.0)] {
+            let side = 1.15 * 2.0 * radius_m * f / z;
+            let got = r_crop(r_norm(radius_m, z), f, side);
+            assert!((got - 1.0 / 2.3).abs() < 1e-12, "f {f}, Z {z}: r_crop {got}");
         }
     }
 

@@ -14,6 +14,7 @@ mod hostile;
 mod html;
 mod meshes;
 mod models;
+mod msos_versions;
 mod modes;
 mod nocs_layouts;
 mod eval;

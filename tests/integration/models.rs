@@ -11,6 +11,8 @@ use msos::pipeline::crop::{crop_detection, CropConfig, PixelBox};
 use msos::pipeline::detector::DetectorConfig;
 use msos::pipeline::models::detector::DetectorModel;
 use msos::pipeline::models::msos::MsosModel;
+use msos::pipeline::models::CropInput;
+use msos::pipeline::targets::focal_px;
 use msos::pipeline::models::nocs::{NocsModel, CHANNELS};
 use msos::pipeline::models::refine::RefineModel;
 use msos::pipeline::predict::shape::{mesh_from_voxel_logits, ShapeConfig};
@@ -28,6 +30,11 @@ fn max_refine_offset(stages: usize) -> f64 {
     0.05 * stages as f64
 }
 
+/// The crops of the example's detections as the networks take them.
+fn inputs_of<'a>(crops: &'a [msos::pipeline::crop::Crop], detections: &[msos::io::detections::DetectionInput], focal_px: f64) -> Vec<CropInput<'a>> {
+    crops.iter().zip(detections).map(|(c, d)| CropInput { input: &c.input, category: d.category, focal_px, window_side_px: c.window.side_px }).collect()
+}
+
 #[test]
 fn shipped_models_give_finite_outputs_of_the_contract_shapes_on_example_crops() {
     let runtime = runtime();
@@ -36,24 +43,28 @@ fn shipped_models_give_finite_outputs_of_the_contract_shapes_on_example_crops() 
     let nocs = NocsModel::load(runtime, &dir.join("nocs.onnx")).unwrap();
     let refine = RefineModel::load(runtime, &dir.join("refine.onnx")).unwrap();
     let detector = DetectorModel::load(runtime, &dir.join("detector.onnx")).unwrap();
-    assert_eq!((refine.crop_size(), refine.voxel_size()), (msos.crop_size(), msos.voxel_size()));
+    assert_eq!(refine.voxel_size(), msos.voxel_size());
 
     let photo = read_photo(&example("color.png")).unwrap();
     let (w, h) = (photo.width(), photo.height());
     let intrinsics = resolve_intrinsics(example("K.json").to_str().unwrap()).unwrap();
     let detections = read_detections_json(&example("detections.json"), w, h).unwrap();
-    let config = CropConfig::new(msos.crop_size());
-    let crops: Vec<_> = detections
-        .iter()
-        .map(|d| {
-            let [x_min, y_min, x_max, y_max] = d.bbox;
-            crop_detection(photo.as_raw(), &d.mask, w, h, &PixelBox { x_min, y_min, x_max, y_max }, &config).unwrap()
-        })
-        .collect();
-    let inputs: Vec<&[f32]> = crops.iter().map(|c| c.input.as_slice()).collect();
-    let categories: Vec<_> = detections.iter().map(|d| d.category).collect();
+    let cut = |size: usize| -> Vec<_> {
+        detections
+            .iter()
+            .map(|d| {
+                let [x_min, y_min, x_max, y_max] = d.bbox;
+                crop_detection(photo.as_raw(), &d.mask, w, h, &PixelBox { x_min, y_min, x_max, y_max }, &CropConfig::new(size)).unwrap()
+            })
+            .collect()
+    };
+    let crops = cut(msos.crop_size());
+    let nocs_crops = cut(nocs.crop_size());
+    let refine_crops = cut(refine.crop_size());
+    let focal = focal_px(&intrinsics);
+    let inputs = inputs_of(&crops, &detections, focal);
 
-    let (p, v) = (msos.crop_size(), msos.voxel_size());
+    let (q, v) = (nocs.crop_size(), msos.voxel_size());
     let outputs = msos.predict(&inputs).unwrap();
     assert_eq!(outputs.len(), crops.len());
     for out in &outputs {
@@ -61,13 +72,13 @@ fn shipped_models_give_finite_outputs_of_the_contract_shapes_on_example_crops() 
         assert!(out.voxel_logits.iter().all(|l| l.is_finite()));
         assert!(out.z_noce.is_finite() && out.z_noce > 0.0 && out.r_norm.is_finite() && out.r_norm > 0.0);
     }
-    let colours = nocs.predict(&inputs, &categories).unwrap();
-    assert!(CHANNELS == 18 && colours.iter().all(|c| c.len() == 3 * p * p && c.iter().all(|x| (0.0..=1.0).contains(x))));
+    let colours = nocs.predict(&inputs_of(&nocs_crops, &detections, focal)).unwrap();
+    assert!(CHANNELS == 18 && colours.iter().all(|c| c.len() == 3 * q * q && c.iter().all(|x| (0.0..=1.0).contains(x))));
 
     let size = intrinsics.size().unwrap();
     let intrinsics = intrinsics.with_size(size).unwrap();
     let stages = refine.stages();
-    for ((crop, out), detection) in crops.iter().zip(&outputs).zip(&detections) {
+    for ((crop, out), detection) in refine_crops.iter().zip(&outputs).zip(&detections) {
         let shape = mesh_from_voxel_logits(&out.voxel_logits, v, &ShapeConfig::default()).unwrap();
         let projection = CropProjection::new(&crop.window, &intrinsics, out.r_norm).unwrap();
         let refined = refine.refine(&crop.input, &shape.mesh_in_view, &projection).unwrap();

@@ -4,7 +4,7 @@
 //! `msos batch` makes from it evaluate to 100. No ONNX model is needed: a stand-in MSOS network
 //! returns a ball, which only the mesh outputs use in these modes.
 
-use msos::dataset::{list_frames, read_frame, Category, DatasetSpec, Frame, ReadOptions};
+use msos::dataset::{list_frames, read_frame, DatasetSpec, Frame, ReadOptions};
 use msos::eval::{evaluate, EvalConfig, MEAN_ROW, ROW_NAMES, SUMMARY_COLUMNS};
 use msos::geometry::boxes::IouMode;
 use msos::geometry::Intrinsics;
@@ -12,6 +12,7 @@ use msos::pipeline::batch::{eval_record, frame_depth_map, frame_nocs_map, gt_det
 use msos::pipeline::crop::CropWindow;
 use msos::pipeline::detector::Detection;
 use msos::pipeline::models::msos::MsosOutput;
+use msos::pipeline::models::CropInput;
 use msos::pipeline::predict::{
     predict_image, DepthMode, DepthSource, ImagePrediction, Networks, NocsMode, NocsSource, PredictConfig, PredictModes,
 };
@@ -61,11 +62,11 @@ impl Networks for BallNetworks {
     fn voxel_size(&self) -> usize {
         VOXELS
     }
-    fn msos(&self, crops: &[&[f32]]) -> Result<Vec<MsosOutput>, PipelineError> {
+    fn msos(&self, crops: &[CropInput<'_>]) -> Result<Vec<MsosOutput>, PipelineError> {
         assert_eq!(crops.len(), self.outputs.len());
         Ok(self.outputs.clone())
     }
-    fn nocs(&self, crops: &[&[f32]], _: &[Category]) -> Result<Vec<Vec<f32>>, PipelineError> {
+    fn nocs(&self, crops: &[CropInput<'_>]) -> Result<Vec<Vec<f32>>, PipelineError> {
         assert!(self.nocs_allowed, "the NOCS network ran although the NOCS map was given");
         // A constant guess: what a poor network would say.
         Ok(vec![vec![0.5; 3 * CROP * CROP]; crops.len()])

@@ -10,6 +10,7 @@ use msos::geometry::{ImageSize, Intrinsics, TriMesh};
 use msos::pipeline::crop::{CropConfig, CropWindow, PixelBox};
 use msos::pipeline::detector::Detection;
 use msos::pipeline::models::msos::MsosOutput;
+use msos::pipeline::models::CropInput;
 use msos::pipeline::predict::lift::{lift_mesh, LiftConfig};
 use msos::pipeline::predict::outputs::{output_files, OutputNames, OutputOptions, RunInfo};
 use msos::pipeline::predict::pose::{correspondences, solve_pose, PoseConfig};
@@ -111,11 +112,11 @@ impl Networks for ExactNetworks {
     fn voxel_size(&self) -> usize {
         self.voxel_size
     }
-    fn msos(&self, crops: &[&[f32]]) -> Result<Vec<MsosOutput>, PipelineError> {
+    fn msos(&self, crops: &[CropInput<'_>]) -> Result<Vec<MsosOutput>, PipelineError> {
         assert_eq!(crops.len(), self.msos.len());
         Ok(self.msos.clone())
     }
-    fn nocs(&self, crops: &[&[f32]], _: &[Category]) -> Result<Vec<Vec<f32>>, PipelineError> {
+    fn nocs(&self, crops: &[CropInput<'_>]) -> Result<Vec<Vec<f32>>, PipelineError> {
         assert_eq!(crops.len(), self.nocs.len());
         Ok(self.nocs.clone())
     }
@@ -244,7 +245,7 @@ fn run_exact_object(index: usize, depth_point: Option<DepthPoint>, detection: Op
     let window = CropWindow::for_box(&detection.bbox, &config.crop).unwrap();
     let msos = exact_msos(&truths[index], &k, &window, 64);
     let map = nocs_map(&truths[index], &k, &window);
-    let inputs = ObjectInputs { index, detection, window, msos: &msos, voxel_size: 64, nocs_map: &map, depth_point, modes: PredictModes::default(), refine: None };
+    let inputs = ObjectInputs { index, detection, window, msos: &msos, voxel_size: 64, nocs_map: &map, nocs_window: window, depth_point, modes: PredictModes::default(), refine: None };
     predict_object(&inputs, &k, &config, &mut RasterBuffer::new(k.size().unwrap()))
 }
 
@@ -355,4 +356,89 @@ fn whole_image_with_exact_networks_gives_the_poses_and_readable_outputs() {
     let overlay = msos::io::png::read_rgb_png(&dir.path().join("scene_overlay.png")).unwrap();
     assert_eq!(overlay.dimensions(), (640, 480));
     assert_ne!(overlay.as_raw(), photo.as_raw());
+}
+
+/// Exact networks whose NOCS and refinement stages take crops of their own sizes: the NOCS
+/// network checks it gets crops of its size and returns exact maps for them; the refinement
+/// records its crops and returns the mesh unmoved.
+struct OwnSizeNetworks {
+    exact: ExactNetworks,
+    nocs_size: usize,
+    refine_size: usize,
+    refine_crops: std::sync::Mutex<Vec<Vec<f32>>>,
+}
+
+impl Networks for OwnSizeNetworks {
+    fn crop_size(&self) -> usize {
+        self.exact.crop_size
+    }
+    fn nocs_crop_size(&self) -> usize {
+        self.nocs_size
+    }
+    fn refine_crop_size(&self) -> usize {
+        self.refine_size
+    }
+    fn voxel_size(&self) -> usize {
+        self.exact.voxel_size
+    }
+    fn msos(&self, crops: &[CropInput<'_>]) -> Result<Vec<MsosOutput>, PipelineError> {
+        assert!(crops.iter().all(|c| c.input.len() == 4 * self.exact.crop_size.pow(2)));
+        self.exact.msos(crops)
+    }
+    fn nocs(&self, crops: &[CropInput<'_>]) -> Result<Vec<Vec<f32>>, PipelineError> {
+        assert!(crops.iter().all(|c| c.input.len() == 4 * self.nocs_size.pow(2)), "NOCS crops of another size");
+        self.exact.nocs(crops)
+    }
+    fn has_refinement(&self) -> bool {
+        true
+    }
+    fn refine(&self, crop: &[f32], mesh_in_view: &TriMesh, _: &msos::pipeline::refine::CropProjection) -> Result<TriMesh, PipelineError> {
+        self.refine_crops.lock().unwrap().push(crop.to_vec());
+        Ok(mesh_in_view.clone())
+    }
+}
+
+#[test]
+fn nocs_and_refinement_networks_get_crops_of_their_own_size_from_the_same_window() {
+    let (truths, detections, _) = two_object_scene();
+    let k = Intrinsics::camera25();
+    let size = k.size().unwrap();
+    let config = PredictConfig { refine_mesh: true, ..PredictConfig::new(128, 3) };
+    // The exact NOCS maps are made for 64 px windows: they give the right poses only if the
+    // pipeline reads them with the NOCS crop's own window.
+    let nocs_config = CropConfig::new(64);
+    let windows: Vec<CropWindow> = detections.iter().map(|d| CropWindow::for_box(&d.bbox, &config.crop).unwrap()).collect();
+    let nocs_windows: Vec<CropWindow> = detections.iter().map(|d| CropWindow::for_box(&d.bbox, &nocs_config).unwrap()).collect();
+    let networks = OwnSizeNetworks {
+        exact: ExactNetworks {
+            crop_size: 128,
+            voxel_size: 64,
+            msos: truths.iter().zip(&windows).map(|(t, w)| exact_msos(t, &k, w, 64)).collect(),
+            nocs: truths.iter().zip(&nocs_windows).map(|(t, w)| nocs_map(t, &k, w)).collect(),
+        },
+        nocs_size: 64,
+        refine_size: 48,
+        refine_crops: Default::default(),
+    };
+    // A textured image, so crops of different places differ.
+    let photo = image::RgbImage::from_fn(size.width, size.height, |x, y| image::Rgb([(x % 251) as u8, (y % 241) as u8, ((x * y) % 239) as u8]));
+    let prediction = predict_image(&networks, &photo, &k, &detections, &[], &PredictModes::default(), &config).unwrap();
+    for (truth, object) in truths.iter().zip(&prediction.objects) {
+        assert_eq!(object.status, ObjectStatus::Ok, "object {}", object.index);
+        let (est, gt) = (&object.pose.as_ref().unwrap().camera_from_object, &truth.camera_from_object);
+        let t_err = (est.isometry.translation.vector - gt.isometry.translation.vector).norm();
+        let r_err = rotation_error_deg(est, gt);
+        assert!(t_err < 0.01 && r_err < 3.0, "object {}: t {t_err} m, R {r_err}°", object.index);
+    }
+    // The refinement got, for each object, the 48 px crop of the detection's own window.
+    let mut got = networks.refine_crops.into_inner().unwrap();
+    let mut want: Vec<Vec<f32>> = detections
+        .iter()
+        .map(|d| msos::pipeline::crop::crop_detection(photo.as_raw(), &d.mask, size.width, size.height, &d.bbox, &CropConfig::new(48)).unwrap().input)
+        .collect();
+    let key = |c: &Vec<f32>| c.iter().map(|&v| f64::from(v)).sum::<f64>();
+    got.sort_by(|a, b| key(a).total_cmp(&key(b)));
+    want.sort_by(|a, b| key(a).total_cmp(&key(b)));
+    assert!(got.len() == 2 && got.iter().all(|c| c.len() == 4 * 48 * 48));
+    assert_eq!(got, want);
 }

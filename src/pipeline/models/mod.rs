@@ -376,13 +376,27 @@ fn describe_shape(spec: &[Dim]) -> String {
 
 pub mod detector;
 pub mod msos;
+
+/// One crop as the per-crop networks ([`msos::MsosModel`], [`nocs::NocsModel`]) take it.
+#[derive(Debug, Clone, Copy)]
+pub struct CropInput<'a> {
+    /// `[4, P, P]` flattened: the crop of [`crate::pipeline::crop`].
+    pub input: &'a [f32],
+    /// The detection's category: which NOCS channels are its map.
+    pub category: crate::dataset::Category,
+    /// The focal length `f` of [`crate::pipeline::targets::focal_px`], pixels.
+    pub focal_px: f64,
+    /// The crop window's side `H_o` in image pixels (`τ·P`).
+    pub window_side_px: f64,
+}
+
 pub mod nocs;
 pub mod refine;
 
 /// Contracts of the models this version of msos can use, by [`ModelContract::id`], so
 /// `msos doctor` can check any file against the contract it claims.
 pub fn known_contracts() -> &'static [&'static ModelContract] {
-    &[&msos::CONTRACT, &nocs::CONTRACT, &refine::CONTRACT, &detector::CONTRACT, &detector::CONTRACT_V1]
+    &[&msos::CONTRACT, &msos::CONTRACT_V1, &nocs::CONTRACT, &refine::CONTRACT, &detector::CONTRACT, &detector::CONTRACT_V1]
 }
 
 /// The integer value of a metadata key of a loaded model.

@@ -13,7 +13,7 @@ use std::path::Path;
 
 use ort::value::TensorElementType;
 
-use super::{check_preprocessing, Dim, ModelContract, OnnxModel, TensorSpec};
+use super::{check_preprocessing, CropInput, Dim, ModelContract, OnnxModel, TensorSpec};
 use crate::dataset::Category;
 use crate::pipeline::PipelineError;
 use crate::pipeline::runtime::Runtime;
@@ -56,29 +56,22 @@ impl NocsModel {
     }
 
     /// NOCS colours of each crop for its category: `[3, P, P]` flattened, values in `[0, 1]`.
-    pub fn predict(&self, crops: &[&[f32]], categories: &[Category]) -> Result<Vec<Vec<f32>>, PipelineError> {
-        if crops.len() != categories.len() {
-            return Err(PipelineError::InvalidInput {
-                model: "nocs".to_owned(),
-                problem: format!("{} crops but {} categories", crops.len(), categories.len()),
-            });
-        }
+    pub fn predict(&self, crops: &[CropInput<'_>]) -> Result<Vec<Vec<f32>>, PipelineError> {
         let p = self.crop_size;
-        let input = super::stack_crops(crops, p, "nocs")?;
+        let inputs: Vec<&[f32]> = crops.iter().map(|c| c.input).collect();
+        let input = super::stack_crops(&inputs, p, "nocs")?;
         let output = self.model.run_f32(vec![input.into_dyn()])?.remove(0);
         let output = output.as_standard_layout();
-        let plane = p * p;
-        let flat = output.as_slice().filter(|f| f.len() == crops.len() * CHANNELS * plane).ok_or_else(|| PipelineError::Contract {
+        let flat = output.as_slice().filter(|f| f.len() == crops.len() * CHANNELS * p * p).ok_or_else(|| PipelineError::Contract {
             path: self.model.path().to_path_buf(),
             problem: format!("nocs has shape {:?} for a batch of {}", output.shape(), crops.len()),
         })?;
-        Ok(categories
-            .iter()
-            .enumerate()
-            .map(|(i, category)| {
-                let start = (i * CHANNELS + 3 * (category.class_id() as usize - 1)) * plane;
-                flat[start..start + 3 * plane].to_vec()
-            })
-            .collect())
+        Ok(crops.iter().enumerate().map(|(i, crop)| class_channels(flat, i, crop.category, p * p).to_vec()).collect())
     }
+}
+
+/// The 3 planes of `category` for crop `i` of a `[batch, 18, P, P]` NOCS output (`plane` = P²).
+fn class_channels(flat: &[f32], i: usize, category: Category, plane: usize) -> &[f32] {
+    let start = (i * CHANNELS + 3 * (category.class_id() as usize - 1)) * plane;
+    &flat[start..start + 3 * plane]
 }

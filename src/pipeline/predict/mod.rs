@@ -5,9 +5,12 @@
 //!
 //! 1. **input checks** ([`Stage::Input`]): a non-empty mask of at least
 //!    [`PredictConfig::min_mask_pixels`] pixels, a box that meets the image;
-//! 2. **crop** ([`crate::pipeline::crop::crop_detection`]);
+//! 2. **crop** ([`crate::pipeline::crop::crop_detection`]), one per network size: the MSOS,
+//!    NOCS and refinement networks may each take their own crop side, all cut from the same
+//!    window (centre and side `H_o`);
 //! 3. **networks**, batched over the image's crops ([`Networks`]): MSOS (voxel logits, `z_noce`,
-//!    `r_norm`) and NOCS (`[3, P, P]` colours for the detection's class);
+//!    `r_norm`) and NOCS (`[3, Q, Q]` colours for the detection's class, read through its own
+//!    crop's window);
 //! 4. **shape** ([`shape`]): voxels with logit > 0 → cubify; then, with
 //!    [`PredictConfig::refine_mesh`], the graph-conv **refinement** ([`Stage::Refine`],
 //!    [`crate::pipeline::refine`]) of the cubified mesh → `M_norm`;
@@ -58,6 +61,7 @@ use self::shape::{mesh_from_voxel_logits, ShapeConfig, ShapeResult};
 use super::crop::{crop_detection, Crop, CropConfig, CropWindow, PixelBox};
 use super::detector::Detection;
 use super::models::msos::MsosOutput;
+use super::models::CropInput;
 use super::refine::CropProjection;
 use super::targets::{depth_from_z_noce, focal_px, radius_from_r_norm};
 use super::PipelineError;
@@ -256,13 +260,16 @@ pub struct ImagePrediction {
 pub struct ObjectInputs<'a> {
     pub index: usize,
     pub detection: &'a Detection,
+    /// The MSOS network's crop window.
     pub window: CropWindow,
     pub msos: &'a MsosOutput,
     /// `V`, the side of `msos.voxel_logits`.
     pub voxel_size: usize,
-    /// `[3, P, P]` NOCS colours of the crop (unused, and may be empty, with
+    /// `[3, Q, Q]` NOCS colours of the NOCS network's crop (unused, and may be empty, with
     /// [`NocsSource::Gt`]).
     pub nocs_map: &'a [f32],
+    /// That crop's window: `window` with the NOCS network's side `Q` (often `Q = P`).
+    pub nocs_window: CropWindow,
     pub depth_point: Option<DepthPoint>,
     /// The pose stage's sources (maps of the image's size).
     pub modes: PredictModes<'a>,
@@ -333,43 +340,61 @@ pub fn predict_image(
     let mut timings = ImageTimings { crop_ms: ms_since(start), ..ImageTimings::default() };
 
     if !crops.is_empty() {
-        let inputs: Vec<&[f32]> = crops.iter().map(|(_, c)| c.input.as_slice()).collect();
-        let categories: Vec<Category> = crops.iter().map(|(i, _)| detections[*i].category).collect();
+        let focal = focal_px(&intrinsics);
+        let inputs = crop_inputs(&crops, detections, focal);
         let start = Instant::now();
         let msos = networks.msos(&inputs)?;
         timings.msos_network_ms = ms_since(start);
+        // The NOCS network's crops: the same windows, cut at its own size when it differs.
+        let nocs_size = networks.nocs_crop_size();
+        let nocs_crops: Vec<(usize, Crop)> = if nocs_size == networks.crop_size() {
+            Vec::new()
+        } else {
+            let config = CropConfig { size_px: nocs_size, ..config.crop };
+            crops.iter().map(|(i, _)| Ok((*i, recrop(&detections[*i], rgb, size, &config)?))).collect::<Result<_, PipelineError>>()?
+        };
+        let nocs_windows: Vec<CropWindow> = if nocs_crops.is_empty() { &crops } else { &nocs_crops }.iter().map(|(_, c)| c.window).collect();
         // With a given NOCS map the network's answer would be thrown away: it is not run.
         let nocs = match modes.nocs {
             NocsSource::Model => {
                 let start = Instant::now();
-                let nocs = networks.nocs(&inputs, &categories)?;
+                let nocs = if nocs_crops.is_empty() { networks.nocs(&inputs)? } else { networks.nocs(&crop_inputs(&nocs_crops, detections, focal))? };
                 timings.nocs_network_ms = ms_since(start);
                 nocs
             }
             NocsSource::Gt(_) => vec![Vec::new(); crops.len()],
         };
-        let (v, p) = (networks.voxel_size(), networks.crop_size());
+        let v = networks.voxel_size();
         if msos.len() != crops.len() || nocs.len() != crops.len() {
             return Err(invalid(format!("the networks returned {} MSOS and {} NOCS outputs for {} crops", msos.len(), nocs.len(), crops.len())));
         }
         if let Some(bad) = msos.iter().find(|o| o.voxel_logits.len() != v.pow(3)) {
             return Err(invalid(format!("the MSOS network returned {} voxel logits, a {v}³ grid has {}", bad.voxel_logits.len(), v.pow(3))));
         }
+        let q = nocs_size;
         if modes.nocs == NocsSource::Model
-            && let Some(bad) = nocs.iter().find(|n| n.len() != 3 * p * p)
+            && let Some(bad) = nocs.iter().find(|n| n.len() != 3 * q * q)
         {
-            return Err(invalid(format!("the NOCS network returned {} values, a [3, {p}, {p}] map has {}", bad.len(), 3 * p * p)));
+            return Err(invalid(format!("the NOCS network returned {} values, a [3, {q}, {q}] map has {}", bad.len(), 3 * q * q)));
         }
 
+        let refine_crop_config = CropConfig { size_px: networks.refine_crop_size(), ..config.crop };
         let start = Instant::now();
         // Objects are independent (each has its own RNG stream and z-buffer), so they run in
         // parallel; the result is the same for any number of threads.
         let predicted: Vec<ObjectPrediction> = crops
             .par_iter()
             .zip(&msos)
-            .zip(&nocs)
-            .map(|(((index, crop), out), nocs_map)| {
-                let refine_crop = |mesh: &TriMesh, projection: &CropProjection| networks.refine(&crop.input, mesh, projection);
+            .zip(nocs.par_iter().zip(&nocs_windows))
+            .map(|(((index, crop), out), (nocs_map, nocs_window))| {
+                let refine_crop = |mesh: &TriMesh, projection: &CropProjection| {
+                    if refine_crop_config.size_px == crop.window.size_px {
+                        return networks.refine(&crop.input, mesh, projection);
+                    }
+                    // The refinement takes crops of another size: cut from the same window.
+                    let own = recrop(&detections[*index], rgb, size, &refine_crop_config)?;
+                    networks.refine(&own.input, mesh, projection)
+                };
                 let inputs = ObjectInputs {
                     index: *index,
                     detection: &detections[*index],
@@ -377,6 +402,7 @@ pub fn predict_image(
                     msos: out,
                     voxel_size: v,
                     nocs_map,
+                    nocs_window: *nocs_window,
                     depth_point: depth_points.get(*index).copied().flatten(),
                     modes: *modes,
                     refine: config.refine_mesh.then_some(&refine_crop as &RefineFn<'_>),
@@ -425,6 +451,17 @@ fn prepare(detection: &Detection, mask_area: usize, rgb: &RgbImage, size: ImageS
     }
     crop_detection(rgb.as_raw(), &detection.mask, size.width, size.height, b, &config.crop)
         .ok_or_else(|| (Stage::Crop, format!("cannot crop box [{}, {}, {}, {}]", b.x_min, b.y_min, b.x_max, b.y_max)))
+}
+
+/// The crops of `(detection index, crop)` pairs as the networks take them.
+fn crop_inputs<'a>(crops: &'a [(usize, Crop)], detections: &[Detection], focal_px: f64) -> Vec<CropInput<'a>> {
+    crops.iter().map(|(i, c)| CropInput { input: &c.input, category: detections[*i].category, focal_px, window_side_px: c.window.side_px }).collect()
+}
+
+/// The crop of a detection that [`prepare`] already cut once, at another size (the same window).
+fn recrop(detection: &Detection, rgb: &RgbImage, size: ImageSize, config: &CropConfig) -> Result<Crop, PipelineError> {
+    crop_detection(rgb.as_raw(), &detection.mask, size.width, size.height, &detection.bbox, config)
+        .ok_or_else(|| PipelineError::Predict(format!("cannot cut the {} px crop of box {:?}", config.size_px, detection.bbox)))
 }
 
 /// Stages 4–8 of one object (see the module docs). `intrinsics` must carry the image size;
@@ -564,7 +601,7 @@ impl Solver<'_> {
             DepthSource::Observed(map) => map.depth_m(),
         };
         let nocs = match inputs.modes.nocs {
-            NocsSource::Model => NocsSamples::Crop { window: &inputs.window, map: inputs.nocs_map },
+            NocsSource::Model => NocsSamples::Crop { window: &inputs.nocs_window, map: inputs.nocs_map },
             NocsSource::Gt(map) => NocsSamples::Image(map),
         };
         let pairs = correspondences_from(&detection.mask, depth_m, size, intrinsics, nocs);

@@ -5,10 +5,10 @@
 use std::path::Path;
 
 use super::PredictConfig;
-use crate::dataset::Category;
 use crate::geometry::TriMesh;
 use crate::pipeline::models::detector::DetectorModel;
 use crate::pipeline::models::msos::{MsosModel, MsosOutput};
+use crate::pipeline::models::CropInput;
 use crate::pipeline::models::nocs::NocsModel;
 use crate::pipeline::models::refine::RefineModel;
 use crate::pipeline::refine::CropProjection;
@@ -19,14 +19,24 @@ use crate::pipeline::PipelineError;
 /// models; tests substitute exact answers. `Sync`: the per-object stages run in parallel and
 /// call [`Networks::refine`] from several threads.
 pub trait Networks: Sync {
-    /// Side `P` of the crops both networks take.
+    /// Side `P` of the crops the MSOS network takes.
     fn crop_size(&self) -> usize;
+    /// Side of the crops [`Networks::nocs`] takes. Each network may take its own size: the
+    /// pipeline cuts every crop from the same window (centre and side), so only the resampling
+    /// differs.
+    fn nocs_crop_size(&self) -> usize {
+        self.crop_size()
+    }
+    /// Side of the crops [`Networks::refine`] takes (as [`Networks::nocs_crop_size`]).
+    fn refine_crop_size(&self) -> usize {
+        self.crop_size()
+    }
     /// Side `V` of the MSOS voxel grid.
     fn voxel_size(&self) -> usize;
     /// MSOS outputs, one per crop.
-    fn msos(&self, crops: &[&[f32]]) -> Result<Vec<MsosOutput>, PipelineError>;
-    /// NOCS colours `[3, P, P]` of each crop for its category.
-    fn nocs(&self, crops: &[&[f32]], categories: &[Category]) -> Result<Vec<Vec<f32>>, PipelineError>;
+    fn msos(&self, crops: &[CropInput<'_>]) -> Result<Vec<MsosOutput>, PipelineError>;
+    /// NOCS colours `[3, P, P]` of each crop (of [`Networks::nocs_crop_size`]) for its category.
+    fn nocs(&self, crops: &[CropInput<'_>]) -> Result<Vec<Vec<f32>>, PipelineError>;
     /// Whether [`Networks::refine`] can run (the pipeline refuses to run with
     /// [`PredictConfig::refine_mesh`] when it cannot, rather than skip the stage silently).
     fn has_refinement(&self) -> bool {
@@ -50,22 +60,19 @@ pub struct ShippedNetworks {
 
 impl ShippedNetworks {
     /// Loads `DIR/msos.onnx`, `DIR/nocs.onnx` and, with `with_refinement`, `DIR/refine.onnx`,
-    /// and checks they take the same crop size (and refine the MSOS model's voxel grid).
+    /// and checks that the refinement refines the MSOS model's voxel grid. Their crop sizes may
+    /// differ ([`Networks::nocs_crop_size`]).
     pub fn load(runtime: &Runtime, dir: &Path, with_refinement: bool) -> Result<Self, PipelineError> {
         let msos = MsosModel::load(runtime, &dir.join("msos.onnx"))?;
         let nocs = NocsModel::load(runtime, &dir.join("nocs.onnx"))?;
-        let mismatch = |file: &str, problem: String| PipelineError::Contract { path: dir.join(file), problem };
-        if msos.crop_size() != nocs.crop_size() {
-            return Err(mismatch("nocs.onnx", format!("takes {} px crops but msos.onnx takes {} px", nocs.crop_size(), msos.crop_size())));
-        }
         let refine = if with_refinement { Some(RefineModel::load(runtime, &dir.join("refine.onnx"))?) } else { None };
-        if let Some(refine) = &refine {
-            if refine.crop_size() != msos.crop_size() {
-                return Err(mismatch("refine.onnx", format!("takes {} px crops but msos.onnx takes {} px", refine.crop_size(), msos.crop_size())));
-            }
-            if refine.voxel_size() != msos.voxel_size() {
-                return Err(mismatch("refine.onnx", format!("refines {}³ cubified meshes but msos.onnx predicts {}³ voxels", refine.voxel_size(), msos.voxel_size())));
-            }
+        if let Some(refine) = &refine
+            && refine.voxel_size() != msos.voxel_size()
+        {
+            return Err(PipelineError::Contract {
+                path: dir.join("refine.onnx"),
+                problem: format!("refines {}³ cubified meshes but msos.onnx predicts {}³ voxels", refine.voxel_size(), msos.voxel_size()),
+            });
         }
         Ok(Self { msos, nocs, refine })
     }
@@ -139,14 +146,20 @@ impl Networks for ShippedNetworks {
     fn crop_size(&self) -> usize {
         self.msos.crop_size()
     }
+    fn nocs_crop_size(&self) -> usize {
+        self.nocs.crop_size()
+    }
+    fn refine_crop_size(&self) -> usize {
+        self.refine.as_ref().map_or(self.msos.crop_size(), RefineModel::crop_size)
+    }
     fn voxel_size(&self) -> usize {
         self.msos.voxel_size()
     }
-    fn msos(&self, crops: &[&[f32]]) -> Result<Vec<MsosOutput>, PipelineError> {
+    fn msos(&self, crops: &[CropInput<'_>]) -> Result<Vec<MsosOutput>, PipelineError> {
         self.msos.predict(crops)
     }
-    fn nocs(&self, crops: &[&[f32]], categories: &[Category]) -> Result<Vec<Vec<f32>>, PipelineError> {
-        self.nocs.predict(crops, categories)
+    fn nocs(&self, crops: &[CropInput<'_>]) -> Result<Vec<Vec<f32>>, PipelineError> {
+        self.nocs.predict(crops)
     }
     fn has_refinement(&self) -> bool {
         self.refine.is_some()

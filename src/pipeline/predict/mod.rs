@@ -345,9 +345,10 @@ pub fn predict_image(
         let start = Instant::now();
         let msos = networks.msos(&inputs)?;
         timings.msos_network_ms = ms_since(start);
-        // The NOCS network's crops: the same windows, cut at its own size when it differs.
+        // The NOCS network's crops: the same windows, cut at its own size when it differs (and
+        // it runs).
         let nocs_size = networks.nocs_crop_size();
-        let nocs_crops: Vec<(usize, Crop)> = if nocs_size == networks.crop_size() {
+        let nocs_crops: Vec<(usize, Crop)> = if nocs_size == networks.crop_size() || modes.nocs != NocsSource::Model {
             Vec::new()
         } else {
             let config = CropConfig { size_px: nocs_size, ..config.crop };

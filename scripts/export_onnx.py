@@ -40,18 +40,9 @@ def git_commit() -> str:
 
 
 class MsosExport(torch.nn.Module):
-    def __init__(self, net):
-        super().__init__()
-        self.net = net
-
-    def forward(self, crop):
-        voxels, z_noce, r_norm, _features = self.net(crop)
-        return voxels, z_noce, r_norm
-
-
-class Msos2Export(torch.nn.Module):
-    """msos/2: voxel logits, z_noce and r_crop. The NOCS head the encoder was trained with
-    (`MsosNetV2`) is left out: the separate nocs/1 model is the better NOCS map so far
+    """The first three outputs of `MsosNet` (voxel logits, z_noce, r_norm: msos/1) or
+    `MsosNetV2` (voxel logits, z_noce, r_crop: msos/2). The fourth is left out: msos/1's
+    features, and msos/2's NOCS head, which the separate nocs/1 model beats so far
     (models/README.md)."""
 
     def __init__(self, net):
@@ -59,8 +50,8 @@ class Msos2Export(torch.nn.Module):
         self.net = net
 
     def forward(self, crop):
-        voxels, z_noce, r_crop, _nocs = self.net(crop)
-        return voxels, z_noce, r_crop
+        voxels, z_noce, radius, _fourth = self.net(crop)
+        return voxels, z_noce, radius
 
 
 class RefineExport(torch.nn.Module):
@@ -105,7 +96,7 @@ def build(name: str, meta: dict):
         outputs = ["voxel_logits", "z_noce", "r_crop"]
         spec = dict(inputs=["crop"], outputs=outputs, dynamic={n: {0: "batch"} for n in ["crop", *outputs]},
                     sample=(torch.randn(2, 4, crop, crop),))
-        return net, Msos2Export(net), spec
+        return net, MsosExport(net), spec
     if name == "nocs":
         net = nets.NocsNet()
         spec = dict(inputs=["crop"], outputs=["nocs"], dynamic={"crop": {0: "batch"}, "nocs": {0: "batch"}},

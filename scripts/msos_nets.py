@@ -114,13 +114,15 @@ class MsosNet(nn.Module):
             nn.Linear(64 * s * s, 128), nn.ReLU(inplace=True), nn.Linear(128, 2),
         )
 
+    def heads(self, top):
+        """The encoder's stride-16 features -> voxel logits, log z head, log radius head."""
+        v = self.voxel_fc(self.reduce(top).flatten(1)).view(-1, 48, 4, 4, 4)
+        z = self.z_head(top)
+        return self.voxel_up(v)[:, 0], z[:, 0], z[:, 1]
+
     def forward_raw(self, x):
         mid, top = self.encoder(x)
-        r = self.reduce(top).flatten(1)
-        v = self.voxel_fc(r).view(-1, 48, 4, 4, 4)
-        voxels = self.voxel_up(v)[:, 0]
-        z = self.z_head(top)
-        return voxels, z[:, 0], z[:, 1], mid
+        return (*self.heads(top), mid)
 
     def forward(self, x):
         voxels, log_z, log_r, mid = self.forward_raw(x)
@@ -129,34 +131,17 @@ class MsosNet(nn.Module):
         return voxels, z_noce, r_norm, mid
 
 
-class MsosNetV2(nn.Module):
-    """msos/2: the paper's shared encoder. One ResNet-18-layout encoder feeds the voxel head and
-    the depth/radius head (as `MsosNet`) and a U-Net decoder to the NOCS map (as `NocsNet`'s
-    output: 18 sigmoid channels, xyz per class, predicted at stride 2 and upsampled to the crop). The radius head
-    predicts `r_crop` (R·f / (Z·H_o)), which a crop shows whatever the camera's focal length,
-    where msos/1's `r_norm = R / Z` does not."""
+class MsosNetV2(MsosNet):
+    """msos/2: the paper's shared encoder. The encoder feeds `MsosNet`'s voxel and depth/radius
+    heads and a U-Net decoder to the NOCS map (as `NocsNet`'s output: 18 sigmoid channels, xyz per
+    class, predicted at stride 2 and upsampled to the crop). The radius head predicts `r_crop`
+    (R·f / (Z·H_o)), which a crop shows whatever the camera's focal length, where msos/1's
+    `r_norm = R / Z` does not."""
 
     def __init__(self, crop_size: int = 128, voxel_size: int = 32, width: int = 24):
-        super().__init__()
-        assert voxel_size == 32, "the voxel head upsamples 4 -> 32"
         assert crop_size % 16 == 0, "the encoder's stride is 16"
-        self.crop_size = crop_size
-        self.voxel_size = voxel_size
+        super().__init__(crop_size, voxel_size, width)
         w = width
-        self.encoder = Encoder(4, w)
-        c = self.encoder.out_channels
-        s = crop_size // 16
-        self.reduce = nn.Sequential(nn.Conv2d(c, 64, 1, bias=False), nn.BatchNorm2d(64), nn.ReLU(inplace=True))
-        self.voxel_fc = nn.Sequential(nn.Linear(64 * s * s, 256), nn.ReLU(inplace=True), nn.Linear(256, 48 * 4 * 4 * 4), nn.ReLU(inplace=True))
-        self.voxel_up = nn.Sequential(
-            nn.ConvTranspose3d(48, 32, 4, 2, 1), nn.BatchNorm3d(32), nn.ReLU(inplace=True),
-            nn.ConvTranspose3d(32, 16, 4, 2, 1), nn.BatchNorm3d(16), nn.ReLU(inplace=True),
-            nn.ConvTranspose3d(16, 1, 4, 2, 1),
-        )
-        self.z_head = nn.Sequential(
-            nn.Conv2d(c, 64, 3, 1, 1, bias=False), nn.BatchNorm2d(64), nn.ReLU(inplace=True), nn.Flatten(),
-            nn.Linear(64 * s * s, 128), nn.ReLU(inplace=True), nn.Linear(128, 2),
-        )
         self.u8 = ConvBnRelu(8 * w + 4 * w, 4 * w)
         self.u4 = ConvBnRelu(4 * w + 2 * w, 2 * w)
         self.u2 = ConvBnRelu(2 * w + w, w)
@@ -166,15 +151,12 @@ class MsosNetV2(nn.Module):
 
     def forward_raw(self, x):
         s1, s2, s3, top = self.encoder.pyramid(x)
-        r = self.reduce(top).flatten(1)
-        voxels = self.voxel_up(self.voxel_fc(r).view(-1, 48, 4, 4, 4))[:, 0]
-        z = self.z_head(top)
         up = lambda t: F.interpolate(t, scale_factor=2.0, mode="nearest")  # noqa: E731
         y = self.u8(torch.cat([up(top), s3], 1))
         y = self.u4(torch.cat([up(y), s2], 1))
         y = self.u2(torch.cat([up(y), s1], 1))
         nocs = F.interpolate(self.nocs_head(y), scale_factor=2.0, mode="bilinear", align_corners=False)
-        return voxels, z[:, 0], z[:, 1], torch.sigmoid(nocs)
+        return (*self.heads(top), torch.sigmoid(nocs))
 
     def forward(self, x):
         voxels, log_z, log_r, nocs = self.forward_raw(x)

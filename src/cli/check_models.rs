@@ -14,7 +14,7 @@ use super::batch::LayoutArg;
 use crate::eval::networks::{nocs_error, relative_error, spread, voxel_iou, Spread};
 use crate::io::atomic::write_atomic;
 use crate::pipeline::batch::instance_mask;
-use crate::pipeline::crop::{crop_detection, CropConfig};
+use crate::pipeline::crop::{crop_detection, Crop, CropConfig};
 use crate::pipeline::models::CropInput;
 use crate::eval::detection::{match_masks, LabelledMask, MaskMatches};
 use crate::io::detections::{read_detections, DetectionOptions};
@@ -31,7 +31,7 @@ use crate::pipeline::predict::{DetectorChoice, LoadedModels, ModelsRequest};
 use crate::pipeline::runtime::{Device, RuntimeConfig};
 use crate::pipeline::targets::{depth_from_z_noce, mesh_in_view, radius_from_r_norm};
 use crate::dataset::Category;
-use crate::pipeline::training::{instance_sample, InstanceSample, SampleConfig};
+use crate::pipeline::training::{instance_sample, nocs_target, InstanceSample, SampleConfig};
 
 /// Measure the networks' accuracy on a data set made by `msos synth` (use a seed not used for
 /// training): detector mask IoU and recall, depth Z and radius R relative errors, voxel IoU,
@@ -269,7 +269,6 @@ pub fn run(args: CheckModelsArgs) -> anyhow::Result<super::ExitCode> {
         bail!("no frames in {}", spec.split_dir.display());
     }
     let config = SampleConfig { crop: CropConfig::new(msos.crop_size()), voxel_size: msos.voxel_size(), min_pixels: 150 };
-    let nocs_config = (nocs.crop_size() != msos.crop_size()).then(|| SampleConfig { crop: CropConfig::new(nocs.crop_size()), ..config });
     let options = ReadOptions { coord: true, depth: DepthChoice::Skip, gt: GtChoice::Required };
 
     let mut figures = Figures { frames: frames.len(), ..Figures::default() };
@@ -290,26 +289,35 @@ pub fn run(args: CheckModelsArgs) -> anyhow::Result<super::ExitCode> {
             if let Ok(sample) = instance_sample(&frame, instance, &mesh, &config)? {
                 let pose = instance.gt.as_ref().context("GT required")?.camera_from_object()?;
                 let gt_in_view = mesh_in_view(&mesh, &pose)?;
-                // The refinement's own crop, from the same window, when it takes another size.
-                let refine_input = if refine.crop_size() == msos.crop_size() {
-                    None
-                } else {
-                    let mask = instance_mask(&frame, instance.instance_id);
-                    let own = crop_detection(frame.color.as_raw(), &mask, frame.color.width(), frame.color.height(), &sample.bbox, &CropConfig::new(refine.crop_size()))
-                        .context("cutting the refinement's crop")?;
-                    Some(own.input)
+                // The NOCS and refinement networks' own crops, from the same window, when they
+                // take another size than the MSOS network (the NOCS one with its GT map).
+                let mask = (nocs.crop_size() != msos.crop_size() || refine.crop_size() != msos.crop_size()).then(|| instance_mask(&frame, instance.instance_id));
+                let own_crop = |size: usize| -> anyhow::Result<Option<Crop>> {
+                    let Some(mask) = mask.as_ref().filter(|_| size != msos.crop_size()) else { return Ok(None) };
+                    let crop = crop_detection(frame.color.as_raw(), mask, frame.color.width(), frame.color.height(), &sample.bbox, &CropConfig::new(size));
+                    crop.map(Some).with_context(|| format!("cutting the {size} px crop of instance {}", instance.instance_id))
                 };
-                // The NOCS network's own sample (its crop and GT map), when it takes another size.
-                let nocs_sample = match &nocs_config {
+                let refine_input = own_crop(refine.crop_size())?.map(|c| c.input);
+                let nocs_sample = match own_crop(nocs.crop_size())? {
                     None => None,
-                    Some(config) => Some(instance_sample(&frame, instance, &mesh, config)?.map_err(|skip| anyhow::anyhow!("NOCS sample skipped: {skip:?}"))?),
+                    Some(crop) => {
+                        let coord = frame.coord.as_ref().context("the frame was read without its coord map")?;
+                        let (gt, valid) = nocs_target(coord, &frame.mask, instance.instance_id, &crop.window);
+                        Some((crop, gt, valid))
+                    }
                 };
                 samples.push((instance.category, sample, gt_in_view, refine_input, nocs_sample));
             }
         }
         if !samples.is_empty() {
             let crops: Vec<CropInput<'_>> = samples.iter().map(|(c, s, ..)| input_of(*c, s)).collect();
-            let nocs_crops: Vec<CropInput<'_>> = samples.iter().map(|(c, s, _, _, n)| input_of(*c, n.as_ref().unwrap_or(s))).collect();
+            let nocs_crops: Vec<CropInput<'_>> = samples
+                .iter()
+                .map(|(c, s, _, _, own)| match own {
+                    Some((crop, ..)) => CropInput { input: &crop.input, category: *c, focal_px: f64::from(s.focal_px), window_side_px: crop.window.side_px },
+                    None => input_of(*c, s),
+                })
+                .collect();
             let outputs = msos.predict(&crops)?;
             let nocs_out = nocs.predict(&nocs_crops)?;
             for (((category, sample, gt_in_view, refine_input, nocs_sample), out), nocs_pred) in samples.iter().zip(&outputs).zip(&nocs_out) {
@@ -336,9 +344,12 @@ pub fn run(args: CheckModelsArgs) -> anyhow::Result<super::ExitCode> {
                         refined.push(shape_metrics(&mesh, gt_in_view, &metrics_config, &mut rng)?);
                     }
                 }
-                let nocs_sample = nocs_sample.as_ref().unwrap_or(sample);
-                let gt: Vec<f32> = nocs_sample.nocs.iter().map(|&v| f32::from(v) / 255.0).collect();
-                let valid: Vec<bool> = nocs_sample.nocs_valid.iter().map(|&v| v != 0).collect();
+                let (gt, valid) = match nocs_sample {
+                    Some((_, gt, valid)) => (gt, valid),
+                    None => (&sample.nocs, &sample.nocs_valid),
+                };
+                let gt: Vec<f32> = gt.iter().map(|&v| f32::from(v) / 255.0).collect();
+                let valid: Vec<bool> = valid.iter().map(|&v| v != 0).collect();
                 if let Some(e) = nocs_error(nocs_pred, &gt, &valid, category.is_symmetric()) {
                     noc.push(e);
                 }

@@ -26,7 +26,8 @@ use crate::geometry::voxel::{voxelize, VoxelGrid};
 use rand::SeedableRng;
 
 use super::PipelineError;
-use super::crop::{crop_detection, CropConfig, PixelBox};
+use super::crop::{crop_detection, CropConfig, CropWindow, PixelBox};
+use image::{GrayImage, RgbImage};
 use super::detector::letterbox::Letterbox;
 use super::detector::{detector_input, detector_labels};
 use super::predict::shape::mesh_from_occupancy;
@@ -130,23 +131,7 @@ pub fn instance_sample(frame: &Frame, instance: &FrameInstance, mesh_in_object: 
     let refine = refine_sample(&mesh_in_view, occupancy, config.voxel_size, &crop.window, &frame.intrinsics, radius_m / depth_m)
         .map_err(|problem| invalid(format!("instance {}: refinement sample: {problem}", instance.instance_id)))?;
 
-    let p = config.crop.size_px;
-    let coord_px: Vec<[u8; 3]> = coord.as_raw().chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
-    let nocs_px = crop.window.sample_nearest(&coord_px, width, height, [0, 0, 0]);
-    let ids_px = crop.window.sample_nearest(ids, width, height, MASK_BACKGROUND);
-    let plane = p * p;
-    let mut nocs = vec![0u8; 3 * plane];
-    let mut nocs_valid = vec![0u8; plane];
-    for k in 0..plane {
-        if ids_px[k] == instance.instance_id {
-            let [r, g, b] = nocs_px[k];
-            // Decoded colours (docs/architecture.md §4: z = 1 − B/255), kept at 8-bit precision.
-            nocs[k] = r;
-            nocs[plane + k] = g;
-            nocs[2 * plane + k] = 255 - b;
-            nocs_valid[k] = 1;
-        }
-    }
+    let (nocs, nocs_valid) = nocs_target(coord, &frame.mask, instance.instance_id, &crop.window);
     Ok(Ok(InstanceSample {
         class_id: instance.category.class_id(),
         input: crop.input,
@@ -163,6 +148,29 @@ pub fn instance_sample(frame: &Frame, instance: &FrameInstance, mesh_in_object: 
         window: crop.window,
         refine,
     }))
+}
+
+/// The NOCS target of instance `instance_id` on a crop `window` (nearest pixel): `[3, P, P]`
+/// decoded NOCS colours × 255 (docs/architecture.md §4: z = 1 − B/255, kept at 8-bit precision)
+/// and `[P, P]`, 1 where the crop pixel is the instance's. `coord` and `mask` are the frame's.
+pub fn nocs_target(coord: &RgbImage, mask: &GrayImage, instance_id: u8, window: &CropWindow) -> (Vec<u8>, Vec<u8>) {
+    let (width, height) = (coord.width(), coord.height());
+    let coord_px: Vec<[u8; 3]> = coord.as_raw().chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+    let nocs_px = window.sample_nearest(&coord_px, width, height, [0, 0, 0]);
+    let ids_px = window.sample_nearest(mask.as_raw(), width, height, MASK_BACKGROUND);
+    let plane = window.size_px * window.size_px;
+    let mut nocs = vec![0u8; 3 * plane];
+    let mut nocs_valid = vec![0u8; plane];
+    for k in 0..plane {
+        if ids_px[k] == instance_id {
+            let [r, g, b] = nocs_px[k];
+            nocs[k] = r;
+            nocs[plane + k] = g;
+            nocs[2 * plane + k] = 255 - b;
+            nocs_valid[k] = 1;
+        }
+    }
+    (nocs, nocs_valid)
 }
 
 fn refine_sample(

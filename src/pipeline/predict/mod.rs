@@ -354,12 +354,13 @@ pub fn predict_image(
             let config = CropConfig { size_px: nocs_size, ..config.crop };
             crops.iter().map(|(i, _)| Ok((*i, recrop(&detections[*i], rgb, size, &config)?))).collect::<Result<_, PipelineError>>()?
         };
-        let nocs_windows: Vec<CropWindow> = if nocs_crops.is_empty() { &crops } else { &nocs_crops }.iter().map(|(_, c)| c.window).collect();
+        let nocs_from = if nocs_crops.is_empty() { &crops } else { &nocs_crops };
+        let nocs_windows: Vec<CropWindow> = nocs_from.iter().map(|(_, c)| c.window).collect();
         // With a given NOCS map the network's answer would be thrown away: it is not run.
         let nocs = match modes.nocs {
             NocsSource::Model => {
                 let start = Instant::now();
-                let nocs = if nocs_crops.is_empty() { networks.nocs(&inputs)? } else { networks.nocs(&crop_inputs(&nocs_crops, detections, focal))? };
+                let nocs = networks.nocs(&crop_inputs(nocs_from, detections, focal))?;
                 timings.nocs_network_ms = ms_since(start);
                 nocs
             }

@@ -236,8 +236,28 @@ pub fn category_shape<R: Rng + ?Sized>(category: Category, rng: &mut R) -> Resul
     family_shape(names[rng.random_range(0..names.len())], rng)
 }
 
-/// A shape of the named family (one of [`FAMILIES`]).
+/// Draws of one family a shape may take: a draw whose parameters make no valid solid (about 1
+/// in 500 cappuccino cups: a strongly flared wall that the inner wall crosses near the floor, or
+/// no wall left to sink the handle into) is drawn again from the same generator.
+pub const MAX_FAMILY_DRAWS: usize = 8;
+
+/// A shape of the named family (one of [`FAMILIES`]). A draw that makes an invalid profile is
+/// redrawn (the generator goes on, so a seed still gives one shape), up to [`MAX_FAMILY_DRAWS`]
+/// draws; a draw that succeeds first time is exactly what it was before redraws existed.
 pub fn family_shape<R: Rng + ?Sized>(family: &str, rng: &mut R) -> Result<FamilyShape, SynthError> {
+    let mut draw = 1;
+    loop {
+        match draw_family(family, rng) {
+            Err(SynthError::InvalidProfile(_)) if draw < MAX_FAMILY_DRAWS => draw += 1,
+            Err(SynthError::InvalidProfile(reason)) => {
+                return Err(SynthError::InvalidProfile(format!("{family}: {MAX_FAMILY_DRAWS} draws in a row were invalid, the last: {reason}")));
+            }
+            result => return result,
+        }
+    }
+}
+
+fn draw_family<R: Rng + ?Sized>(family: &str, rng: &mut R) -> Result<FamilyShape, SynthError> {
     match family {
         "wine_bottle" => wine_bottle(rng),
         "water_bottle" => water_bottle(rng),
@@ -378,6 +398,23 @@ pub(crate) mod tests {
                 }
             }
         }
+    }
+
+    /// A draw that fails aborts a whole `msos synth` run (seed 14 of a 2,400-frame v2 set did,
+    /// on a cappuccino cup's handle), so every family must build for many seeds. Without the
+    /// redraw, seeds 11938, 12128 and 12299 of this range failed (cappuccino cups; 10 in the
+    /// 5,000 seeds from 10,000).
+    #[test]
+    fn every_family_builds_for_many_seeds() {
+        let mut failures = Vec::new();
+        for (_, family) in all_families() {
+            for seed in 11_900..12_300 {
+                if let Err(err) = family_shape(family, &mut rng(seed)) {
+                    failures.push(format!("{family} (seed {seed}): {err}"));
+                }
+            }
+        }
+        assert!(failures.is_empty(), "{} failed draws:\n{}", failures.len(), failures.join("\n"));
     }
 
     #[test]

@@ -103,7 +103,7 @@ def build(name: str, meta: dict):
                     sample=(torch.randn(2, 4, crop, crop),))
         return net, net, spec
     if name == "refine":
-        net = nets.RefineNet()
+        net = nets.RefineNet(hidden=meta.get("hidden", 64))
         verts, _edges, nbr = sample_mesh_graph()
         proj = torch.tensor([[0.05, -0.1, 0.25, 8.0, 8.0]])
         spec = dict(inputs=["crop", "verts", "nbr", "proj"], outputs=["verts_refined"],
@@ -168,6 +168,10 @@ def main() -> None:
     }
     if name == "refine":
         props["msos.refine_stages"] = str(net.stages)
+        props["msos.refine_hidden"] = str(meta.get("hidden", 64))
+        # What the training's coarse meshes were cubified from: the GT voxels, or an MSOS model's
+        # predictions (`msos crops --coarse-from`, the file it named).
+        props["msos.refine_coarse_from"] = str(meta.get("coarse_from") or "gt voxels")
     if name == "detector2":
         props["msos.image_long_side"] = str(max(meta["image_width"], meta["image_height"]))
         props["msos.size_multiple"] = str(nets.DetectorNetV2.SIZE_MULTIPLE)

@@ -208,7 +208,21 @@ def mesh_losses(flat_verts: torch.Tensor, batch: dict, scale: float) -> dict[str
         normal = normal + (1 - (pn * gn[i_pg]).sum(1).abs()).mean() + (1 - (gn * pn[i_gp]).sum(1).abs()).mean()
     e = batch["edges"]
     edge = ((flat_verts[e[:, 0]] - flat_verts[e[:, 1]]) * scale).square().sum(1).mean()
-    return {"chamfer": chamfer / b, "normal": normal / b, "edge": edge}
+    return {"chamfer": chamfer / b, "normal": normal / b, "edge": edge, "laplacian": laplacian_loss(flat_verts * scale, e)}
+
+
+def laplacian_loss(verts: torch.Tensor, edges: torch.Tensor) -> torch.Tensor:
+    """Mean squared uniform Laplacian |v_i - mean of its neighbours|^2 over the vertices that
+    have edges (padding vertices have none): the smoothness term of Pixel2Mesh / Mesh R-CNN's
+    ShapeNet setting, which keeps a mesh from creasing where the chamfer pulls it."""
+    src = torch.cat([edges[:, 0], edges[:, 1]])
+    dst = torch.cat([edges[:, 1], edges[:, 0]])
+    n = verts.shape[0]
+    degree = torch.zeros(n, dtype=verts.dtype).index_add(0, src, torch.ones_like(src, dtype=verts.dtype))
+    neighbour_sum = torch.zeros_like(verts).index_add(0, src, verts[dst])
+    real = degree > 0
+    lap = verts[real] - neighbour_sum[real] / degree[real].unsqueeze(1)
+    return lap.square().sum(1).mean()
 
 
 def refine_loss(model, batch):
@@ -220,15 +234,16 @@ def refine_loss(model, batch):
     total, parts = 0.0, {}
     for i, out in enumerate(outputs):
         losses = mesh_losses(out.reshape(bsz * vmax, 3), batch, voxel)
-        total = total + sum(REFINE_WEIGHTS[k] * v for k, v in losses.items())
+        total = total + sum(model.loss_weights[k] * v for k, v in losses.items())
         if i == len(outputs) - 1:
             parts = {k: v.item() for k, v in losses.items()}
     return total, parts
 
 
 def make_refine(meta):
-    net = nets.RefineNet()
+    net = nets.RefineNet(hidden=meta.get("hidden", 64))
     net.voxel_size = meta["voxel_size"]
+    net.loss_weights = {**REFINE_WEIGHTS, "laplacian": meta.get("laplacian_weight", 0.0)}
     return net
 
 
@@ -278,6 +293,8 @@ def main() -> None:
     ap.add_argument("--negatives", type=pathlib.Path, help="detector2: a folder of photographs with none of the six classes (pure negatives)")
     ap.add_argument("--negative-fraction", type=float, default=0.2, help="detector2: share of each batch that is negatives")
     ap.add_argument("--width", type=int, default=20, help="detector2: network width")
+    ap.add_argument("--hidden", type=int, default=64, help="refine: width of the vertex features of the graph convolutions")
+    ap.add_argument("--laplacian-weight", type=float, default=0.0, help="refine: weight of the uniform-Laplacian smoothness term (0 = none)")
     ap.add_argument("--object-class-weight", type=float, default=2.0,
                     help="detector2: weight of the cross-entropy averaged over object cells alone (0 = over all cells only)")
     ap.add_argument("--stop-epoch", type=int, default=0,
@@ -290,7 +307,7 @@ def main() -> None:
     prefix, make, loss_fn, keys = MODELS[args.model]
     if args.model == "refine":
         refine_data = RefineData(args.data)
-        meta, n = refine_data.meta, len(refine_data)
+        meta, n = {**refine_data.meta, "hidden": args.hidden, "laplacian_weight": args.laplacian_weight}, len(refine_data)
         make_batch = refine_data.batch
     elif args.model == "detector2":
         det_data = detector2_data.DetectorV2Data(args.data, args.negatives, args.negative_fraction, args.object_class_weight, args.device)

@@ -61,6 +61,8 @@ $msos crops "$work/t12/v2" --split train --out "$work/m2/crops_v2" --size 128 --
 $msos crops "$work/synth_train2" --split train --out "$work/m2/crops_v1" --size 128 --detector none
 mix_shards crops "$work/m2/mix" "$work/m2/crops_v1" "$work/m2/crops_v2"
 $py scripts/train.py --model msos2 --data "$work/m2/mix" --out "$work/m2/runs/msos2" --epochs 6 --lr 2e-3 --threads 2 --seed 0
+# Exported now: the refinement's training meshes below are cubified from its predictions.
+$py scripts/export_onnx.py --checkpoint "$work/m2/runs/msos2/last.pt" --out models/msos.onnx --data-seed 2,12
 # The detector: 10 epochs, then 8 more from those weights with a fresh schedule at lr 1e-3, then
 # 12 more at lr 5e-4 (each stage was run after looking at the previous one's validation figures).
 $py scripts/train.py --model detector --data "$work/crops" --out "$work/runs/detector" --epochs 10 --batch 8 --threads 2
@@ -87,11 +89,22 @@ $py scripts/train.py "${det2[@]}" --out "$work/runs/detector2" --epochs 8 --lr 2
 $py scripts/train.py "${det2[@]}" --out "$work/runs/detector2_s2" --epochs 4 --lr 7e-4 --init "$work/runs/detector2/last.pt"
 $py scripts/train.py "${det2[@]}" --out "$work/runs/detector2_s3" --epochs 4 --lr 4e-4 --init "$work/runs/detector2_s2/last.pt"
 
-# The graph-conv refinement: 2 epochs, batch 16, lr 1e-3, 1 thread (~8 crops/s here).
-$py scripts/train.py --model refine --data "$work/crops" --out "$work/runs/refine" --epochs 2 --batch 16 --lr 1e-3 --threads 1
+# The graph-conv refinement, trained as Mesh R-CNN trains it: on the meshes cubified from the
+# shipped MSOS network's *predicted* voxels (`msos crops --coarse-from`; with the projection of its
+# predicted r_norm), on two sets no network was trained on (v2 seed 14, v1 seed 4), hidden width 32,
+# with a uniform-Laplacian smoothness term. 2 epochs, batch 16, lr 1e-3, 1 thread (~20 crops/s).
+$msos synth --out "$work/r2/v2" --split train --scenes 1200 --frames-per-scene 2 --seed 14 \
+  --photos "$work/photos" --focal-px 400:1600
+$msos synth --out "$work/r2/v1" --split train --scenes 800 --frames-per-scene 2 --seed 4 --style v1
+for set in v1 v2; do
+  $msos crops "$work/r2/$set" --split train --out "$work/r2/crops_$set" --size 96 --detector none --coarse-from models/msos.onnx
+done
+mix_shards crops "$work/r2/mix" "$work/r2/crops_v1" "$work/r2/crops_v2"
+mix_shards refine "$work/r2/mix" "$work/r2/crops_v1" "$work/r2/crops_v2"
+$py scripts/train.py --model refine --data "$work/r2/mix" --out "$work/r2/runs/refine" --epochs 2 --batch 16 --lr 1e-3 --threads 1 \
+  --seed 0 --hidden 32 --laplacian-weight 6
 
-$py scripts/export_onnx.py --checkpoint "$work/m2/runs/msos2/last.pt" --out models/msos.onnx --data-seed 2,12
-$py scripts/export_onnx.py --checkpoint "$work/runs/refine/last.pt" --out models/refine.onnx --data-seed $train_seed
+$py scripts/export_onnx.py --checkpoint "$work/r2/runs/refine/last.pt" --out models/refine.onnx --data-seed 4,14
 $py scripts/export_onnx.py --checkpoint "$work/runs/nocs_mix/last.pt" --out models/nocs.onnx --data-seed 2,12
 $py scripts/export_onnx.py --checkpoint "$work/runs/detector_ft2/last.pt" --out models/detector.onnx --data-seed $train_seed
 $py scripts/export_onnx.py --checkpoint "$work/runs/detector2_s3/last.pt" --out models/detector2/detector.onnx --data-seed 3,13

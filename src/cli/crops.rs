@@ -15,8 +15,11 @@ use super::batch::LayoutArg;
 use crate::io::atomic::write_atomic;
 use crate::io::shards::Shard;
 use crate::pipeline::crop::{CropConfig, INPUT_CHANNELS, RGB_MEAN, RGB_STD};
+use crate::pipeline::models::msos::MsosModel;
+use crate::pipeline::predict::shape::ShapeConfig;
+use crate::pipeline::runtime::{Device, Runtime, RuntimeConfig};
 use crate::pipeline::training::{
-    detector_sample, detector_sample_v2, instance_sample, DetectorSample, DetectorSampleV2, InstanceSample, SampleConfig, Skip, MAX_DETECTOR_INSTANCES,
+    detector_sample, detector_sample_v2, instance_sample, predicted_refine_sample, DetectorSample, DetectorSampleV2, InstanceSample, SampleConfig, Skip, MAX_DETECTOR_INSTANCES,
 };
 
 /// Write training shards (safetensors) from a data set: `msos synth` output, CAMERA25 or REAL275.
@@ -31,7 +34,8 @@ use crate::pipeline::training::{
 /// (normalised view frame), `z_noce` f32 [N], `r_norm` f32 [N], `nocs` u8 [N,3,P,P] (NOCS
 /// colour × 255), `nocs_valid` u8 [N,P,P], and `depth_m`, `radius_m`, `tau`, `focal_px` f32 [N]
 /// for evaluation. `refine_NNNN.safetensors`, row for row with the crops shard, holds the
-/// refinement stage's coarse meshes (`coarse_vertices` f32 [ΣV,3], `coarse_faces` i32 [ΣF,3],
+/// refinement stage's coarse meshes (cubified from the GT voxels, or with --coarse-from from an
+/// MSOS model's predicted voxels) (`coarse_vertices` f32 [ΣV,3], `coarse_faces` i32 [ΣF,3],
 /// `coarse_edges` i32 [ΣE,2], local indices, with `vertex_offsets`/`face_offsets`/`edge_offsets`
 /// i64 [N+1]), `projection` f32 [N,5] and the GT surface `target_points`/`target_normals` f32
 /// [N,S,3] (src/pipeline/training.rs explains them). Per frame (detector/2, the default),
@@ -46,6 +50,7 @@ use crate::pipeline::training::{
 /// Example:
 ///   msos crops data/synth --split train --out data/crops --size 96
 ///   msos crops data/synth --split train --out data/detector --no-instances
+///   msos crops data/synth --split train --out data/refine --detector none --coarse-from models/msos.onnx
 ///   msos crops nocs/data --layout camera25 --split train --out data/camera_crops
 #[derive(Debug, clap::Args)]
 #[command(verbatim_doc_comment)]
@@ -87,6 +92,17 @@ pub struct CropsArgs {
     /// Instances with fewer mask pixels are left out.
     #[arg(long, default_value_t = 150)]
     pub min_pixels: usize,
+    /// Build the refinement shards' coarse meshes from this MSOS model's predictions (an
+    /// msos.onnx, run on its own crop size from each instance's window) instead of from the GT
+    /// voxels: the mesh cubified from the predicted voxel logits and the crop projection of the
+    /// predicted r_norm, as inference makes them (Mesh R-CNN trains its refinement so).
+    /// Instances whose prediction gives no mesh are left out of both shards. The model's voxel
+    /// grid must be --voxels.
+    #[arg(long, value_name = "MSOS_ONNX")]
+    pub coarse_from: Option<PathBuf>,
+    /// ONNX Runtime library (file or folder) for --coarse-from; default as msos predict finds it.
+    #[arg(long, value_name = "PATH")]
+    pub ort_lib: Option<PathBuf>,
 }
 
 /// Which detector samples `msos crops` writes.
@@ -117,23 +133,50 @@ pub fn run(args: CropsArgs) -> anyhow::Result<super::ExitCode> {
     let config = SampleConfig { crop: CropConfig::new(args.size), voxel_size: args.voxels, min_pixels: args.min_pixels };
     let options = ReadOptions { coord: !args.no_instances, depth: DepthChoice::Skip, gt: GtChoice::Required };
 
+    let coarse_model = match &args.coarse_from {
+        None => None,
+        Some(_) if args.no_instances => bail!("--coarse-from needs the instance shards (drop --no-instances)"),
+        Some(path) => {
+            let runtime = Runtime::global(&RuntimeConfig { library_path: args.ort_lib.clone(), threads: None, device: Device::Cpu })?;
+            let model = MsosModel::load(runtime, path)?;
+            if model.voxel_size() != args.voxels {
+                bail!("{}: the model predicts a {}³ voxel grid, --voxels is {}", path.display(), model.voxel_size(), args.voxels);
+            }
+            Some(model)
+        }
+    };
+    let shape = ShapeConfig::default();
+
     let start = Instant::now();
     let progress = progress_bar(frames.len() as u64, "frames");
-    let (mut instances, mut skipped) = (0usize, 0usize);
+    let (mut instances, mut skipped, mut no_prediction) = (0usize, 0usize, 0usize);
     for (shard_index, chunk) in frames.chunks(args.frames_per_shard).enumerate() {
         let per_frame = chunk
             .par_iter()
             .map(|id| {
                 let frame = read_frame(&spec, id, &options)?;
                 let mut samples = Vec::new();
-                let mut skips = 0usize;
+                let (mut skips, mut unpredicted) = (0usize, 0usize);
                 if !args.no_instances {
                     for instance in &frame.instances {
                         let mesh = read_model_mesh(&spec, instance).context("reading a GT mesh")?;
-                        match instance_sample(&frame, instance, &mesh, &config)? {
-                            Ok(sample) => samples.push(sample),
-                            Err(Skip::TooSmall { .. } | Skip::NoGroundTruth) => skips += 1,
+                        let mut sample = match instance_sample(&frame, instance, &mesh, &config)? {
+                            Ok(sample) => sample,
+                            Err(Skip::TooSmall { .. } | Skip::NoGroundTruth) => {
+                                skips += 1;
+                                continue;
+                            }
+                        };
+                        if let Some(model) = &coarse_model {
+                            match predicted_refine_sample(&frame, instance, &sample, model, &shape, &config.crop)? {
+                                Ok(refine) => sample.refine = refine,
+                                Err(_) => {
+                                    unpredicted += 1;
+                                    continue;
+                                }
+                            }
                         }
+                        samples.push(sample);
                     }
                 }
                 let detector = match args.detector {
@@ -142,13 +185,14 @@ pub fn run(args: CropsArgs) -> anyhow::Result<super::ExitCode> {
                     DetectorShards::None => DetectorSamples::None,
                 };
                 progress.inc(1);
-                anyhow::Ok((samples, skips, detector))
+                anyhow::Ok((samples, skips, unpredicted, detector))
             })
             .collect::<Result<Vec<_>, _>>()?;
         let mut crops: Vec<InstanceSample> = Vec::new();
         let mut detector = Vec::new();
-        for (samples, skips, det) in per_frame {
+        for (samples, skips, unpredicted, det) in per_frame {
             skipped += skips;
+            no_prediction += unpredicted;
             crops.extend(samples);
             detector.push(det);
         }
@@ -172,6 +216,8 @@ pub fn run(args: CropsArgs) -> anyhow::Result<super::ExitCode> {
         "frames": frames.len(),
         "instances": instances,
         "skipped_instances": skipped,
+        "coarse_from": args.coarse_from.as_ref().map(|p| p.display().to_string()),
+        "no_predicted_shape": no_prediction,
         "min_pixels": args.min_pixels,
         "crop_size": args.size,
         "crop_margin": config.crop.margin,
@@ -186,8 +232,9 @@ pub fn run(args: CropsArgs) -> anyhow::Result<super::ExitCode> {
     });
     let meta_path = args.out.join("meta.json");
     write_atomic(&meta_path, serde_json::to_string_pretty(&meta)?.as_bytes()).with_context(|| format!("writing {}", meta_path.display()))?;
+    let unpredicted = if coarse_model.is_some() { format!(", {no_prediction} without a predicted mesh") } else { String::new() };
     println!(
-        "wrote {instances} instance crops ({skipped} skipped) and {} detector frames to {} in {:.1} s",
+        "wrote {instances} instance crops ({skipped} skipped{unpredicted}) and {} detector frames to {} in {:.1} s",
         frames.len(),
         args.out.display(),
         start.elapsed().as_secs_f64()

@@ -14,9 +14,10 @@
 //!   the voxel target exactly as inference makes it from predicted voxels
 //!   ([`mesh_from_occupancy`], then [`mesh_edges`]), its [`CropProjection`] from the GT `r_norm`,
 //!   and [`REFINE_TARGET_SAMPLES`] points and normals of the GT surface (fixed seed). Mesh R-CNN
-//!   refines cubified *predicted* voxels in training; refining the GT voxels' cubified mesh
-//!   teaches the same thing (pull a voxel surface onto the true one) without running the MSOS
-//!   network while cutting crops.
+//!   refines cubified *predicted* voxels in training: [`predicted_refine_sample`] rebuilds the
+//!   sample on an MSOS network's prediction (`msos crops --coarse-from`), the coarse mesh made
+//!   from its voxel logits and the projection from its `r_norm`, exactly as inference makes them,
+//!   so the refinement learns to correct the network's shapes, not only to smooth voxel steps.
 
 use crate::dataset::Frame;
 use crate::dataset::frame::{FrameInstance, MASK_BACKGROUND};
@@ -30,7 +31,9 @@ use super::crop::{crop_detection, CropConfig, CropWindow, PixelBox};
 use image::{GrayImage, RgbImage};
 use super::detector::letterbox::Letterbox;
 use super::detector::{detector_input, detector_labels};
-use super::predict::shape::mesh_from_occupancy;
+use super::models::CropInput;
+use super::models::msos::MsosModel;
+use super::predict::shape::{mesh_from_occupancy, mesh_from_voxel_logits, ShapeConfig};
 use super::refine::{mesh_edges, CropProjection};
 use super::targets::{focal_px, mesh_in_view, r_norm, z_noce};
 
@@ -187,13 +190,69 @@ fn refine_sample(
     let targets = mesh_in_view.sample_surface(REFINE_TARGET_SAMPLES, &mut rng).map_err(|err| err.to_string())?;
     let flat = |points: &mut dyn Iterator<Item = [f64; 3]>| points.flat_map(|p| p.map(|v| v as f32)).collect::<Vec<f32>>();
     Ok(RefineSample {
-        coarse_vertices: flat(&mut coarse.positions().iter().map(|p| [p.x, p.y, p.z])),
-        coarse_faces: coarse.triangles().iter().flat_map(|t| t.map(|i| i as i32)).collect(),
-        coarse_edges: mesh_edges(&coarse).iter().flat_map(|e| e.map(|i| i as i32)).collect(),
-        projection: projection.to_array(),
         target_points: flat(&mut targets.points.iter().map(|p| [p.x, p.y, p.z])),
         target_normals: flat(&mut targets.normals.iter().map(|n| [n.x, n.y, n.z])),
+        ..coarse_sample(&coarse, &projection)
     })
+}
+
+/// A [`RefineSample`] of a coarse mesh and its projection, with no targets yet.
+fn coarse_sample(coarse: &TriMesh, projection: &CropProjection) -> RefineSample {
+    RefineSample {
+        coarse_vertices: coarse.positions().iter().flat_map(|p| [p.x as f32, p.y as f32, p.z as f32]).collect(),
+        coarse_faces: coarse.triangles().iter().flat_map(|t| t.map(|i| i as i32)).collect(),
+        coarse_edges: mesh_edges(coarse).iter().flat_map(|e| e.map(|i| i as i32)).collect(),
+        projection: projection.to_array(),
+        target_points: Vec::new(),
+        target_normals: Vec::new(),
+    }
+}
+
+/// Why [`predicted_refine_sample`] gave no sample for an instance (the instance is left out).
+#[derive(Debug, Clone, PartialEq)]
+pub enum PredictedSkip {
+    /// The network's voxels give no mesh (none above the threshold, say): inference would
+    /// report the object failed at the shape stage, so there is nothing to refine.
+    NoShape(String),
+    /// The predicted `r_norm` gives no crop projection (not finite or not positive).
+    NoProjection(f64),
+}
+
+/// The refinement sample of `sample` (an [`instance_sample`] of `instance` in `frame`) rebuilt
+/// on `msos`'s prediction for the instance: the network's crop is cut at its own size from the
+/// sample's window (as inference cuts it), the coarse mesh is cubified from the predicted voxel
+/// logits with `shape` ([`mesh_from_voxel_logits`], as inference does) and the crop projection
+/// uses the predicted `r_norm`. The GT surface targets stay. The model's voxel grid must be the
+/// sample's.
+pub fn predicted_refine_sample(
+    frame: &Frame,
+    instance: &FrameInstance,
+    sample: &InstanceSample,
+    msos: &MsosModel,
+    shape: &ShapeConfig,
+    crop: &CropConfig,
+) -> Result<Result<RefineSample, PredictedSkip>, PipelineError> {
+    let invalid = |problem: String| PipelineError::InvalidInput { model: "crops".to_owned(), problem: format!("{}: {problem}", frame.paths.color.display()) };
+    let (width, height) = (frame.color.width(), frame.color.height());
+    let mask: Vec<bool> = frame.mask.as_raw().iter().map(|&id| id == instance.instance_id).collect();
+    let config = CropConfig { size_px: msos.crop_size(), ..*crop };
+    let own = crop_detection(frame.color.as_raw(), &mask, width, height, &sample.bbox, &config)
+        .ok_or_else(|| invalid(format!("cannot cut the {} px crop of instance {}", config.size_px, instance.instance_id)))?;
+    let focal = focal_px(&frame.intrinsics);
+    let input = CropInput { input: &own.input, category: instance.category, focal_px: focal, window_side_px: own.window.side_px };
+    let prediction = msos.predict(&[input])?.remove(0);
+    let coarse = match mesh_from_voxel_logits(&prediction.voxel_logits, msos.voxel_size(), shape) {
+        Ok(result) => result.mesh_in_view,
+        Err(reason) => return Ok(Err(PredictedSkip::NoShape(reason))),
+    };
+    let Some(projection) = CropProjection::new(&sample.window, &frame.intrinsics, prediction.r_norm) else {
+        return Ok(Err(PredictedSkip::NoProjection(prediction.r_norm)));
+    };
+    Ok(Ok(RefineSample {
+        target_points: sample.refine.target_points.clone(),
+        target_normals: sample.refine.target_normals.clone(),
+        ..coarse_sample(&coarse, &projection)
+    }))
 }
 
 /// Marks every voxel that a surface sample of `mesh` falls into.

@@ -106,6 +106,84 @@ fn crops_shard_reads_back_as_the_targets_of_its_frames() {
     }
 }
 
+/// `--coarse-from` with the tiny closed-form `msos/2` model (16 px crops, 4³ voxels whose logits
+/// are all the crop's mean m, r_crop = 0.4 + 0.1 m): each kept instance's refinement row holds
+/// the mesh cubified from those logits and the crop projection of the predicted r_norm; an
+/// instance with m ≤ 0 (no voxel above the threshold) is left out of both shards and counted.
+#[test]
+fn coarse_meshes_from_a_model_are_its_predictions_cubified() {
+    use msos::pipeline::predict::shape::{mesh_from_voxel_logits, ShapeConfig};
+    use msos::pipeline::refine::{mesh_edges, CropProjection};
+    use msos::pipeline::targets::r_norm_from_r_crop;
+
+    let dir = tempfile::tempdir().unwrap();
+    let root = synth_set(dir.path(), 5);
+    let spec = DatasetSpec::synth(&root, "val").unwrap();
+    let options = ReadOptions { coord: true, depth: DepthChoice::Skip, gt: GtChoice::Required };
+    // The synth frames' crops have negative means (no shape): brighten the first frame so that
+    // its crops have positive ones and both cases occur.
+    let first = read_frame(&spec, &list_frames(&spec).unwrap()[0], &options).unwrap();
+    let mut bright = first.color.clone();
+    bright.pixels_mut().for_each(|px| px.0 = px.0.map(|c| 200 + c / 5));
+    bright.save(&first.paths.color).unwrap();
+    let out = dir.path().join("crops");
+    let (p, v) = (32usize, 4usize);
+    let model = crate::common::data_path(&["onnx", "tiny_msos_v2.onnx"]);
+    let run = msos_bin()
+        .arg("crops")
+        .arg(&root)
+        .args(["--split", "val", "--out"])
+        .arg(&out)
+        .args(["--size", &p.to_string(), "--voxels", &v.to_string(), "--detector", "none", "--coarse-from"])
+        .arg(&model)
+        .output()
+        .unwrap();
+    assert_eq!(run.status.code(), Some(0), "{}", text(&run));
+    let meta: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("meta.json")).unwrap()).unwrap();
+
+    let (mut want_inputs, mut want_vertices, mut want_edges, mut want_projection, mut left_out) = (vec![], vec![], vec![], vec![], 0u64);
+    for id in list_frames(&spec).unwrap() {
+        let frame = read_frame(&spec, &id, &options).unwrap();
+        for instance in frame.instances.iter().filter(|i| i.pixel_count >= 150) {
+            let mask = instance_mask(&frame, instance.instance_id);
+            let bbox = PixelBox::of_mask(&mask, frame.color.width()).unwrap();
+            let (w, h) = (frame.color.width(), frame.color.height());
+            let tiny = crop_detection(frame.color.as_raw(), &mask, w, h, &bbox, &CropConfig::new(16)).unwrap();
+            let m = tiny.input.iter().map(|&x| f64::from(x)).sum::<f64>() / tiny.input.len() as f64;
+            let logits = vec![m as f32; v * v * v];
+            let Ok(shape) = mesh_from_voxel_logits(&logits, v, &ShapeConfig::default()) else {
+                left_out += 1;
+                continue;
+            };
+            let crop = crop_detection(frame.color.as_raw(), &mask, w, h, &bbox, &CropConfig::new(p)).unwrap();
+            let r_norm = r_norm_from_r_crop(f64::from(0.4f32 + 0.1 * m as f32), focal_px(&frame.intrinsics), crop.window.side_px);
+            let projection = CropProjection::new(&crop.window, &frame.intrinsics, r_norm).unwrap().to_array();
+            want_inputs.extend(crop.input);
+            want_vertices.extend(shape.mesh_in_view.positions().iter().flat_map(|q| [q.x as f32, q.y as f32, q.z as f32]));
+            want_edges.push(mesh_edges(&shape.mesh_in_view).len());
+            want_projection.extend(projection);
+        }
+    }
+    let kept = want_edges.len();
+    assert!(kept >= 2 && left_out >= 2, "{kept} instances kept, {left_out} left out");
+    assert_eq!((meta["instances"].as_u64(), meta["no_predicted_shape"].as_u64()), (Some(kept as u64), Some(left_out)), "{meta}");
+    let crops_bytes = std::fs::read(out.join("crops_0000.safetensors")).unwrap();
+    assert_eq!(f32s(&SafeTensors::deserialize(&crops_bytes).unwrap(), "input"), want_inputs, "the crops shard keeps the same rows");
+    let bytes = std::fs::read(out.join("refine_0000.safetensors")).unwrap();
+    let refine = SafeTensors::deserialize(&bytes).unwrap();
+    let vertices = f32s(&refine, "coarse_vertices");
+    for (got, want) in vertices.iter().zip(&want_vertices) {
+        assert!((got - want).abs() < 1e-6, "coarse vertex {got} want {want}");
+    }
+    assert_eq!(vertices.len(), want_vertices.len());
+    assert_eq!(refine.tensor("coarse_edges").unwrap().shape(), [want_edges.iter().sum::<usize>(), 2]);
+    let projection = f32s(&refine, "projection");
+    assert_eq!(projection.len(), want_projection.len());
+    for (got, want) in projection.iter().zip(&want_projection) {
+        assert!((got - want).abs() <= 1e-5 * want.abs().max(1.0), "projection {got} want {want}");
+    }
+}
+
 #[test]
 fn check_models_json_is_complete_and_finite() {
     let dir = tempfile::tempdir().unwrap();

@@ -27,6 +27,7 @@ use crate::geometry::voxel::{voxelize, VoxelGrid};
 use rand::SeedableRng;
 
 use super::PipelineError;
+use super::batch::instance_mask;
 use super::crop::{crop_detection, CropConfig, CropWindow, PixelBox};
 use image::{GrayImage, RgbImage};
 use super::detector::letterbox::Letterbox;
@@ -113,8 +114,7 @@ pub fn instance_sample(frame: &Frame, instance: &FrameInstance, mesh_in_object: 
     let invalid = |problem: String| PipelineError::InvalidInput { model: "crops".to_owned(), problem: format!("{}: {problem}", frame.paths.color.display()) };
     let coord = frame.coord.as_ref().ok_or_else(|| invalid("the frame was read without its coord map".to_owned()))?;
     let (width, height) = (frame.color.width(), frame.color.height());
-    let ids = frame.mask.as_raw();
-    let mask: Vec<bool> = ids.iter().map(|&id| id == instance.instance_id).collect();
+    let mask = instance_mask(frame, instance.instance_id);
     let bbox = PixelBox::of_mask(&mask, width).ok_or_else(|| invalid(format!("instance {} has no mask pixels", instance.instance_id)))?;
     let crop = crop_detection(frame.color.as_raw(), &mask, width, height, &bbox, &config.crop)
         .ok_or_else(|| invalid(format!("cannot crop instance {}", instance.instance_id)))?;
@@ -234,7 +234,7 @@ pub fn predicted_refine_sample(
 ) -> Result<Result<RefineSample, PredictedSkip>, PipelineError> {
     let invalid = |problem: String| PipelineError::InvalidInput { model: "crops".to_owned(), problem: format!("{}: {problem}", frame.paths.color.display()) };
     let (width, height) = (frame.color.width(), frame.color.height());
-    let mask: Vec<bool> = frame.mask.as_raw().iter().map(|&id| id == instance.instance_id).collect();
+    let mask = instance_mask(frame, instance.instance_id);
     let config = CropConfig { size_px: msos.crop_size(), ..*crop };
     let own = crop_detection(frame.color.as_raw(), &mask, width, height, &sample.bbox, &config)
         .ok_or_else(|| invalid(format!("cannot cut the {} px crop of instance {}", config.size_px, instance.instance_id)))?;

@@ -2,14 +2,15 @@
 //!
 //! The main case is a 5,120-triangle icosphere filling about half the image (what one lifted
 //! object mesh costs per render); 500- and 20,000-triangle UV spheres of the same size and a
-//! bare buffer clear are the baselines in the same run.
+//! bare buffer clear are the baselines in the same run; each is drawn into the full buffer (depth,
+//! ids, weights) and into a depth-only one (what the pipeline renders).
 
 use std::collections::HashMap;
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use msos::geometry::cubify::cubify;
-use msos::geometry::raster::{NO_HIT, RasterBuffer, RasterConfig, rasterize};
+use msos::geometry::raster::{DepthBuffer, NO_HIT, RasterBuffer, RasterConfig, rasterize};
 use msos::geometry::voxel::{VoxelGrid, voxelize};
 use msos::geometry::{ImageSize, Intrinsics, TriMesh};
 use nalgebra::{Point3, Similarity3, Translation3, UnitQuaternion, Vector3};
@@ -81,6 +82,21 @@ fn bench_raster(c: &mut Criterion) {
                 b.iter(|| {
                     buffer.clear();
                     buffer.draw(black_box(mesh), &camera_from_object, &k, 0, &config).unwrap();
+                })
+            });
+        }
+    }
+    // The depth alone (what the pipeline renders: `DepthBuffer`, the same depth bit for bit),
+    // beside the full buffer's cases above in the same run.
+    let mut depth = DepthBuffer::new(size);
+    for (name, mesh) in &meshes {
+        for cull in [false, true] {
+            let config = RasterConfig { cull_back_faces: cull, ..RasterConfig::default() };
+            let label = format!("{name}/clear_and_draw_depth_only{}", if cull { "_culled" } else { "" });
+            group.bench_function(label, |b| {
+                b.iter(|| {
+                    depth.clear();
+                    depth.draw(black_box(mesh), &camera_from_object, &k, &config).unwrap();
                 })
             });
         }

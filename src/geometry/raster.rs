@@ -31,6 +31,9 @@
 //! transformed vertices and projected triangles live in scratch vectors that the buffer keeps
 //! between draws). Reuse one buffer ([`RasterBuffer::clear`]) to render many frames: it only
 //! resets the rectangle that was drawn, and it spares the page faults of a fresh allocation.
+//!
+//! [`DepthBuffer`] draws the same depth, bit for bit, and nothing else: for what needs only
+//! the rendered depth (the pipeline's `D_r`), a sixth of the bytes written and cleared.
 
 mod clip;
 mod triangle;
@@ -39,7 +42,7 @@ use nalgebra::Similarity3;
 use rayon::prelude::*;
 
 use self::clip::{ClipPlanes, ClipVertex, MAX_POLYGON};
-use self::triangle::{Band, ScreenTriangle, ScreenVertex, draw_triangle};
+use self::triangle::{Band, BandAttributes, ScreenTriangle, ScreenVertex, draw_triangle};
 use super::{GeometryError, ImageSize, Intrinsics, TriMesh};
 
 /// Mesh id and triangle id of a pixel that no triangle covers.
@@ -87,11 +90,29 @@ pub struct RasterBuffer {
     barycentric: Vec<[f32; 3]>,
     /// Where draws may have written since the last clear: all that `clear` must reset.
     dirty: DirtyRect,
-    /// Camera-frame vertices of the mesh being drawn, kept to reuse the allocation.
-    scratch: Vec<CameraVertex>,
-    /// Its projected, clipped triangles, likewise.
+    setup: Setup,
+}
+
+/// A z-buffer of depth alone: [`RasterBuffer`]'s depth bit for bit (the same coverage, the same
+/// arithmetic), without the ids and weights, so a draw writes and a clear resets 4 bytes per
+/// pixel instead of 24. What needs only the rendered depth (the pipeline's `D_r`, depth metrics,
+/// a scene depth map) draws into one of these. Empty pixels have depth `f32::INFINITY`; a drawn
+/// pixel's depth is always finite.
+#[derive(Clone)]
+pub struct DepthBuffer {
+    size: ImageSize,
+    depth_m: Vec<f32>,
+    dirty: DirtyRect,
+    setup: Setup,
+}
+
+/// What pass 1 of a draw keeps between draws to reuse the allocations: the mesh's vertices in
+/// the camera frame, its projected and clipped triangles, and their row ranges
+/// (`ScreenTriangle::rows`, a compact copy every band reads).
+#[derive(Clone, Default)]
+struct Setup {
+    vertices: Vec<CameraVertex>,
     screen: Vec<ScreenTriangle>,
-    /// Their row ranges (`ScreenTriangle::rows`), likewise.
     screen_rows: Vec<(i64, i64)>,
 }
 
@@ -147,9 +168,7 @@ impl RasterBuffer {
             triangle_id: vec![NO_HIT; n],
             barycentric: vec![[0.0; 3]; n],
             dirty: DirtyRect::EMPTY,
-            scratch: Vec::new(),
-            screen: Vec::new(),
-            screen_rows: Vec::new(),
+            setup: Setup::default(),
         }
     }
 
@@ -198,81 +217,16 @@ impl RasterBuffer {
         mesh_id: u32,
         config: &RasterConfig,
     ) -> Result<(), GeometryError> {
-        self.validate(mesh, intrinsics, mesh_id, config)?;
-        let (fx, fy, cx, cy) = (intrinsics.fx(), intrinsics.fy(), intrinsics.cx(), intrinsics.cy());
-        let planes = ClipPlanes::new(fx, fy, cx, cy, self.size.width, self.size.height, config.near_m);
-
-        let m = camera_from_object.to_homogeneous();
-        self.scratch.clear();
-        self.scratch.reserve(mesh.positions().len());
-        for (i, q) in mesh.positions().iter().enumerate() {
-            let p = [0, 1, 2].map(|r| m[(r, 0)] * q.x + m[(r, 1)] * q.y + m[(r, 2)] * q.z + m[(r, 3)]);
-            if !p.iter().all(|c| c.is_finite()) {
-                return Err(GeometryError::NonFinite(format!("vertex {i} in the camera frame")));
-            }
-            let outcode = planes.outcode(&p);
-            let screen = if outcode == 0 { ScreenVertex::project(&p, fx, fy, cx, cy) } else { ScreenVertex::default() };
-            self.scratch.push(CameraVertex { p, outcode, screen });
+        if mesh_id == NO_HIT {
+            return Err(GeometryError::InvalidRaster(format!("mesh id {NO_HIT} is reserved for empty pixels")));
         }
-
-        // Pass 1: clip and project every triangle once, in mesh order.
-        let (width, height) = (self.size.width, self.size.height);
-        let cull = config.cull_back_faces;
-        let vertices = &self.scratch;
-        let screen = &mut self.screen;
-        screen.clear();
-        let mut polygon = [ClipVertex::default(); MAX_POLYGON];
-        for (t, tri) in mesh.triangles().iter().enumerate() {
-            let tri_vertices = tri.map(|i| &vertices[i as usize]);
-            let [a, b, c] = tri_vertices;
-            if a.outcode & b.outcode & c.outcode != 0 {
-                continue;
-            }
-            let mask = a.outcode | b.outcode | c.outcode;
-            // t < NO_HIT: checked by `validate`.
-            let triangle_id = t as u32;
-            if mask == 0 {
-                let projected = [a.screen, b.screen, c.screen];
-                screen.extend(ScreenTriangle::new(projected, None, triangle_id, cull, width, height));
-                continue;
-            }
-            let corners = [0, 1, 2].map(|k| {
-                let mut w = [0.0; 3];
-                w[k] = 1.0;
-                ClipVertex { p: tri_vertices[k].p, w }
-            });
-            let n = planes.clip(corners, mask, &mut polygon);
-            if n < 3 {
-                continue;
-            }
-            let projected = |k: usize| ScreenVertex::project(&polygon[k].p, fx, fy, cx, cy);
-            let weights = |k: usize| polygon[k].w.map(|w| w as f32);
-            for k in 1..n - 1 {
-                let fan = [projected(0), projected(k), projected(k + 1)];
-                let w = [weights(0), weights(k), weights(k + 1)];
-                screen.extend(ScreenTriangle::new(fan, Some(w), triangle_id, cull, width, height));
-            }
-        }
-        let Some((row0, row1)) = screen.iter().fold(None, |acc: Option<(i64, i64)>, t| {
-            Some(acc.map_or(t.rows, |(r0, r1)| (r0.min(t.rows.0), r1.max(t.rows.1))))
-        }) else {
+        let Some(rect) = self.setup.prepare(mesh, camera_from_object, intrinsics, self.size, config)? else {
             return Ok(());
         };
-        let (col0, col1) = screen.iter().fold((i64::MAX, i64::MIN), |(c0, c1), t| (c0.min(t.cols.0), c1.max(t.cols.1)));
-        self.dirty.include(col0 as usize, col1 as usize, row0 as usize, row1 as usize);
-
-        // Pass 2: scan-convert in horizontal bands, in parallel. Each band draws the triangles
-        // in mesh order, so the result does not depend on the number of threads.
-        let w = width as usize;
-        let rows = (row1 - row0 + 1) as usize;
-        let rows_per_band = rows.div_ceil(4 * rayon::current_num_threads()).max(MIN_BAND_ROWS);
-        let range = row0 as usize * w..(row1 as usize + 1) * w;
-        let chunk = rows_per_band * w;
-        let screen = &self.screen;
-        // Every band looks at every triangle's rows: a compact copy of them, not the triangles.
-        self.screen_rows.clear();
-        self.screen_rows.extend(screen.iter().map(|t| t.rows));
-        let screen_rows = &self.screen_rows;
+        self.dirty.include(rect.col0, rect.col1, rect.row0, rect.row1);
+        let w = self.size.width as usize;
+        let (range, chunk, rows_per_band) = band_layout(&rect, w);
+        let setup = &self.setup;
         self.depth_m[range.clone()]
             .par_chunks_mut(chunk)
             .zip(self.mesh_id[range.clone()].par_chunks_mut(chunk))
@@ -280,42 +234,10 @@ impl RasterBuffer {
             .zip(self.barycentric[range].par_chunks_mut(chunk))
             .enumerate()
             .for_each(|(i, (((depth_m, mesh_ids), triangle_ids), barycentric))| {
-                let band_row0 = row0 as usize + i * rows_per_band;
-                let band_row1 = (band_row0 + depth_m.len() / w) as i64 - 1;
-                let mut band = Band { width: w, row0: band_row0, depth_m, mesh_id: mesh_ids, triangle_id: triangle_ids, barycentric };
-                for (t, rows) in screen.iter().zip(screen_rows) {
-                    if rows.0 <= band_row1 && rows.1 >= band_row0 as i64 {
-                        draw_triangle(&mut band, t, mesh_id);
-                    }
-                }
+                let attributes = Some(BandAttributes { mesh_id: mesh_ids, triangle_id: triangle_ids, barycentric });
+                let mut band = Band { width: w, row0: rect.row0 + i * rows_per_band, depth_m, attributes };
+                setup.draw_band(&mut band, mesh_id);
             });
-        Ok(())
-    }
-
-    fn validate(&self, mesh: &TriMesh, intrinsics: &Intrinsics, mesh_id: u32, config: &RasterConfig) -> Result<(), GeometryError> {
-        if !(config.near_m.is_finite() && config.near_m > 0.0) {
-            return Err(GeometryError::InvalidConfig(format!("near_m must be finite and > 0, got {}", config.near_m)));
-        }
-        if let Some(k_size) = intrinsics.size()
-            && k_size != self.size
-        {
-            return Err(GeometryError::InvalidRaster(format!(
-                "intrinsics are for {}x{} but the buffer is {}x{}",
-                k_size.width, k_size.height, self.size.width, self.size.height
-            )));
-        }
-        if mesh_id == NO_HIT {
-            return Err(GeometryError::InvalidRaster(format!("mesh id {NO_HIT} is reserved for empty pixels")));
-        }
-        if mesh.triangles().len() >= NO_HIT as usize {
-            return Err(GeometryError::InvalidRaster(format!("{} triangles do not fit u32 ids", mesh.triangles().len())));
-        }
-        if self.size.width > MAX_SIDE_PX || self.size.height > MAX_SIDE_PX {
-            return Err(GeometryError::InvalidRaster(format!(
-                "image {}x{} exceeds {MAX_SIDE_PX} px per side",
-                self.size.width, self.size.height
-            )));
-        }
         Ok(())
     }
 
@@ -356,6 +278,206 @@ impl RasterBuffer {
             barycentric: self.barycentric[i],
         })
     }
+}
+
+impl std::fmt::Debug for DepthBuffer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let covered = self.depth_m.iter().filter(|d| d.is_finite()).count();
+        f.debug_struct("DepthBuffer").field("size", &self.size).field("covered_pixels", &covered).finish()
+    }
+}
+
+impl DepthBuffer {
+    /// An empty buffer.
+    pub fn new(size: ImageSize) -> Self {
+        Self { size, depth_m: vec![f32::INFINITY; size.area()], dirty: DirtyRect::EMPTY, setup: Setup::default() }
+    }
+
+    /// Empties the buffer, keeping its allocation; only the rectangle that draws touched since
+    /// the last clear is reset (as [`RasterBuffer::clear`]).
+    pub fn clear(&mut self) {
+        let d = self.dirty;
+        if d.is_empty() {
+            return;
+        }
+        let width = self.size.width as usize;
+        let (col0, col1) = (d.col0, d.col1 + 1);
+        self.depth_m[d.row0 * width..(d.row1 + 1) * width]
+            .par_chunks_mut(width)
+            .with_min_len(MIN_BAND_ROWS)
+            .for_each(|row| row[col0..col1].fill(f32::INFINITY));
+        self.dirty = DirtyRect::EMPTY;
+    }
+
+    /// Z-buffers one mesh into the buffer, as [`RasterBuffer::draw`] does (same conventions,
+    /// same failures, none for a mesh id), keeping only the depth.
+    pub fn draw(
+        &mut self,
+        mesh: &TriMesh,
+        camera_from_object: &Similarity3<f64>,
+        intrinsics: &Intrinsics,
+        config: &RasterConfig,
+    ) -> Result<(), GeometryError> {
+        let Some(rect) = self.setup.prepare(mesh, camera_from_object, intrinsics, self.size, config)? else {
+            return Ok(());
+        };
+        self.dirty.include(rect.col0, rect.col1, rect.row0, rect.row1);
+        let w = self.size.width as usize;
+        let (range, chunk, rows_per_band) = band_layout(&rect, w);
+        let setup = &self.setup;
+        self.depth_m[range].par_chunks_mut(chunk).enumerate().for_each(|(i, depth_m)| {
+            let mut band = Band { width: w, row0: rect.row0 + i * rows_per_band, depth_m, attributes: None };
+            // No mesh id is stored.
+            setup.draw_band(&mut band, 0);
+        });
+        Ok(())
+    }
+
+    pub fn size(&self) -> ImageSize {
+        self.size
+    }
+
+    /// Camera-frame depth in metres, `f32::INFINITY` where empty.
+    pub fn depth_m(&self) -> &[f32] {
+        &self.depth_m
+    }
+
+    /// The depth pixel `(col, row)` sees, in metres; `None` when empty or outside the image.
+    pub fn depth_at(&self, col: u32, row: u32) -> Option<f32> {
+        if col >= self.size.width || row >= self.size.height {
+            return None;
+        }
+        Some(self.depth_m[row as usize * self.size.width as usize + col as usize]).filter(|d| d.is_finite())
+    }
+}
+
+/// The pixel rectangle (inclusive bounds) that a draw's screen triangles may touch.
+#[derive(Debug, Clone, Copy)]
+struct PixelRect {
+    col0: usize,
+    col1: usize,
+    row0: usize,
+    row1: usize,
+}
+
+/// How pass 2 splits a draw's rows into bands: the buffer index range of rows `row0..=row1`,
+/// the elements per band and the rows per band (about four bands per thread).
+fn band_layout(rect: &PixelRect, width: usize) -> (std::ops::Range<usize>, usize, usize) {
+    let rows = rect.row1 - rect.row0 + 1;
+    let rows_per_band = rows.div_ceil(4 * rayon::current_num_threads()).max(MIN_BAND_ROWS);
+    (rect.row0 * width..(rect.row1 + 1) * width, rows_per_band * width, rows_per_band)
+}
+
+impl Setup {
+    /// Pass 1: checks the draw (see [`RasterBuffer::draw`]), moves the vertices to the camera
+    /// frame, and clips and projects every triangle once, in mesh order. Returns the rectangle
+    /// the triangles may touch, or `None` when none survives. Fails before any pixel is written.
+    fn prepare(
+        &mut self,
+        mesh: &TriMesh,
+        camera_from_object: &Similarity3<f64>,
+        intrinsics: &Intrinsics,
+        size: ImageSize,
+        config: &RasterConfig,
+    ) -> Result<Option<PixelRect>, GeometryError> {
+        validate(mesh, intrinsics, size, config)?;
+        let (fx, fy, cx, cy) = (intrinsics.fx(), intrinsics.fy(), intrinsics.cx(), intrinsics.cy());
+        let planes = ClipPlanes::new(fx, fy, cx, cy, size.width, size.height, config.near_m);
+
+        let m = camera_from_object.to_homogeneous();
+        self.vertices.clear();
+        self.vertices.reserve(mesh.positions().len());
+        for (i, q) in mesh.positions().iter().enumerate() {
+            let p = [0, 1, 2].map(|r| m[(r, 0)] * q.x + m[(r, 1)] * q.y + m[(r, 2)] * q.z + m[(r, 3)]);
+            if !p.iter().all(|c| c.is_finite()) {
+                return Err(GeometryError::NonFinite(format!("vertex {i} in the camera frame")));
+            }
+            let outcode = planes.outcode(&p);
+            let screen = if outcode == 0 { ScreenVertex::project(&p, fx, fy, cx, cy) } else { ScreenVertex::default() };
+            self.vertices.push(CameraVertex { p, outcode, screen });
+        }
+
+        let (width, height) = (size.width, size.height);
+        let cull = config.cull_back_faces;
+        let vertices = &self.vertices;
+        let screen = &mut self.screen;
+        screen.clear();
+        let mut polygon = [ClipVertex::default(); MAX_POLYGON];
+        for (t, tri) in mesh.triangles().iter().enumerate() {
+            let tri_vertices = tri.map(|i| &vertices[i as usize]);
+            let [a, b, c] = tri_vertices;
+            if a.outcode & b.outcode & c.outcode != 0 {
+                continue;
+            }
+            let mask = a.outcode | b.outcode | c.outcode;
+            // t < NO_HIT: checked by `validate`.
+            let triangle_id = t as u32;
+            if mask == 0 {
+                let projected = [a.screen, b.screen, c.screen];
+                screen.extend(ScreenTriangle::new(projected, None, triangle_id, cull, width, height));
+                continue;
+            }
+            let corners = [0, 1, 2].map(|k| {
+                let mut w = [0.0; 3];
+                w[k] = 1.0;
+                ClipVertex { p: tri_vertices[k].p, w }
+            });
+            let n = planes.clip(corners, mask, &mut polygon);
+            if n < 3 {
+                continue;
+            }
+            let projected = |k: usize| ScreenVertex::project(&polygon[k].p, fx, fy, cx, cy);
+            let weights = |k: usize| polygon[k].w.map(|w| w as f32);
+            for k in 1..n - 1 {
+                let fan = [projected(0), projected(k), projected(k + 1)];
+                let w = [weights(0), weights(k), weights(k + 1)];
+                screen.extend(ScreenTriangle::new(fan, Some(w), triangle_id, cull, width, height));
+            }
+        }
+        let Some((row0, row1)) = screen.iter().fold(None, |acc: Option<(i64, i64)>, t| {
+            Some(acc.map_or(t.rows, |(r0, r1)| (r0.min(t.rows.0), r1.max(t.rows.1))))
+        }) else {
+            return Ok(None);
+        };
+        let (col0, col1) = screen.iter().fold((i64::MAX, i64::MIN), |(c0, c1), t| (c0.min(t.cols.0), c1.max(t.cols.1)));
+        self.screen_rows.clear();
+        self.screen_rows.extend(screen.iter().map(|t| t.rows));
+        // Screen triangles' boxes are clipped to the image: the bounds are ≥ 0.
+        Ok(Some(PixelRect { col0: col0 as usize, col1: col1 as usize, row0: row0 as usize, row1: row1 as usize }))
+    }
+
+    /// Pass 2 for one band: the triangles that reach it, in mesh order (so the image does not
+    /// depend on the number of threads).
+    fn draw_band(&self, band: &mut Band<'_>, mesh_id: u32) {
+        let band_row0 = band.row0 as i64;
+        let band_row1 = band_row0 + (band.depth_m.len() / band.width) as i64 - 1;
+        for (t, rows) in self.screen.iter().zip(&self.screen_rows) {
+            if rows.0 <= band_row1 && rows.1 >= band_row0 {
+                draw_triangle(band, t, mesh_id);
+            }
+        }
+    }
+}
+
+fn validate(mesh: &TriMesh, intrinsics: &Intrinsics, size: ImageSize, config: &RasterConfig) -> Result<(), GeometryError> {
+    if !(config.near_m.is_finite() && config.near_m > 0.0) {
+        return Err(GeometryError::InvalidConfig(format!("near_m must be finite and > 0, got {}", config.near_m)));
+    }
+    if let Some(k_size) = intrinsics.size()
+        && k_size != size
+    {
+        return Err(GeometryError::InvalidRaster(format!(
+            "intrinsics are for {}x{} but the buffer is {}x{}",
+            k_size.width, k_size.height, size.width, size.height
+        )));
+    }
+    if mesh.triangles().len() >= NO_HIT as usize {
+        return Err(GeometryError::InvalidRaster(format!("{} triangles do not fit u32 ids", mesh.triangles().len())));
+    }
+    if size.width > MAX_SIDE_PX || size.height > MAX_SIDE_PX {
+        return Err(GeometryError::InvalidRaster(format!("image {}x{} exceeds {MAX_SIDE_PX} px per side", size.width, size.height)));
+    }
+    Ok(())
 }
 
 /// Rasterizes one mesh (mesh id 0) into a new buffer of `size`.

@@ -26,7 +26,7 @@ use crate::eval::depth::{depth_metrics, DepthMetricsConfig};
 use crate::eval::networks::mask_iou;
 use crate::eval::record::{GroundTruth, ImageRecord, ObjectMetrics, Prediction};
 use crate::geometry::boxes::ObjectBox;
-use crate::geometry::raster::{RasterBuffer, RasterConfig};
+use crate::geometry::raster::{DepthBuffer, RasterConfig};
 use crate::geometry::shape::{shape_metrics, ShapeMetricsConfig};
 use crate::geometry::similarity::similarity_to_matrix4;
 use crate::geometry::TriMesh;
@@ -138,7 +138,7 @@ pub fn object_metrics(
     config: &ObjectMetricsConfig,
 ) -> Vec<ObjectMetrics> {
     let gt_depth = frame_depth_map(frame).filter(|d| d.size() == prediction.size);
-    let mut buffer = RasterBuffer::new(prediction.size);
+    let mut buffer = DepthBuffer::new(prediction.size);
     prediction
         .objects
         .iter()
@@ -159,7 +159,7 @@ pub fn object_metrics(
             }
             if let Some(gt_depth) = &gt_depth {
                 buffer.clear();
-                if buffer.draw(&lift.mesh_in_camera, &Similarity3::identity(), &prediction.intrinsics, 0, &config.raster).is_ok() {
+                if buffer.draw(&lift.mesh_in_camera, &Similarity3::identity(), &prediction.intrinsics, &config.raster).is_ok() {
                     let mask = instance_mask(frame, instance.instance_id);
                     if let Ok(d) = depth_metrics(buffer.depth_m(), gt_depth.depth_m(), &mask, &config.depth)
                         && d.pixels > 0

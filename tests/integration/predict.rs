@@ -4,7 +4,7 @@
 //! computed from the ground truth), including its output files. No ONNX model is needed.
 
 use msos::dataset::Category;
-use msos::geometry::raster::{rasterize, RasterBuffer, RasterConfig};
+use msos::geometry::raster::{rasterize, DepthBuffer, RasterBuffer, RasterConfig};
 use msos::geometry::voxel::{voxelize, VoxelGrid};
 use msos::geometry::{ImageSize, Intrinsics, TriMesh};
 use msos::pipeline::crop::{CropConfig, CropWindow, PixelBox};
@@ -246,7 +246,7 @@ fn run_exact_object(index: usize, depth_point: Option<DepthPoint>, detection: Op
     let msos = exact_msos(&truths[index], &k, &window, 64);
     let map = nocs_map(&truths[index], &k, &window);
     let inputs = ObjectInputs { index, detection, window, msos: &msos, voxel_size: 64, nocs_map: &map, nocs_window: window, depth_point, modes: PredictModes::default(), refine: None };
-    predict_object(&inputs, &k, &config, &mut RasterBuffer::new(k.size().unwrap()))
+    predict_object(&inputs, &k, &config, &mut DepthBuffer::new(k.size().unwrap()))
 }
 
 #[test]

@@ -398,3 +398,57 @@ fn result_does_not_depend_on_the_thread_count() {
     assert_eq!(one.barycentric(), three.barycentric());
     assert!(one.mesh_id().iter().filter(|&&m| m != NO_HIT).count() > 50_000);
 }
+
+#[test]
+fn depth_buffer_draws_the_full_buffers_depth_bit_for_bit() {
+    // A scene of random overlapping triangles (some crossing the near plane, so clipped fans
+    // with mapped weights too), drawn as several meshes with clears in between, culled and not:
+    // the depth-only buffer must hold exactly the full buffer's depth after every step.
+    let k = Intrinsics::camera25();
+    let size = ImageSize::new(640, 480);
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let mut soup = || {
+        let points: Vec<Point3<f64>> = (0..150)
+            .map(|_| Point3::new(rng.random_range(-0.6..0.6), rng.random_range(-0.5..0.5), rng.random_range(-0.2..2.0)))
+            .collect();
+        TriMesh::new(points, (0..50).map(|t| [3 * t, 3 * t + 1, 3 * t + 2]).collect()).unwrap()
+    };
+    let meshes = [soup(), soup(), soup(), box_mesh([-0.2, -0.1, 0.8], [0.1, 0.2, 1.1])];
+    let moved = Similarity3::from_parts(Translation3::new(0.1, -0.05, 0.3), UnitQuaternion::from_euler_angles(0.2, -0.4, 0.1), 1.3);
+    let (mut full, mut depth) = (RasterBuffer::new(size), DepthBuffer::new(size));
+    let mut checked = 0;
+    for cull in [false, true] {
+        let config = RasterConfig { cull_back_faces: cull, ..RasterConfig::default() };
+        for (i, mesh) in meshes.iter().enumerate() {
+            let pose = if i % 2 == 0 { identity() } else { moved };
+            full.draw(mesh, &pose, &k, i as u32, &config).unwrap();
+            depth.draw(mesh, &pose, &k, &config).unwrap();
+            let same = full.depth_m().iter().zip(depth.depth_m()).all(|(a, b)| a.to_bits() == b.to_bits());
+            assert!(same, "mesh {i}, culled {cull}");
+            checked += full.mesh_id().iter().filter(|&&m| m != NO_HIT).count();
+            if i == 1 {
+                full.clear();
+                depth.clear();
+                assert!(depth.depth_m().iter().all(|d| *d == f32::INFINITY));
+            }
+        }
+        full.clear();
+        depth.clear();
+    }
+    assert!(checked > 200_000, "only {checked} drawn pixels compared");
+    // depth_at is the full buffer's hit depth, and None where empty or outside.
+    full.draw(&meshes[3], &identity(), &k, 0, &RasterConfig::default()).unwrap();
+    depth.draw(&meshes[3], &identity(), &k, &RasterConfig::default()).unwrap();
+    for (col, row) in [(320, 240), (0, 0), (400, 200), (639, 479)] {
+        assert_eq!(depth.depth_at(col, row), full.hit(col, row).map(|h| h.depth_m));
+    }
+    assert!(depth.depth_at(320, 240).is_some());
+    assert!(depth.depth_at(640, 0).is_none());
+    // The failures of RasterBuffer::draw (but the mesh id), with nothing drawn.
+    let mut fresh = DepthBuffer::new(size);
+    let huge = Similarity3::from_scaling(1e308) * Similarity3::from_scaling(1e308);
+    assert!(fresh.draw(&meshes[3], &huge, &k, &RasterConfig::default()).is_err());
+    assert!(fresh.draw(&meshes[3], &identity(), &k, &RasterConfig { near_m: 0.0, cull_back_faces: false }).is_err());
+    assert!(DepthBuffer::new(ImageSize::new(95, 72)).draw(&meshes[3], &identity(), &k, &RasterConfig::default()).is_err());
+    assert!(fresh.depth_m().iter().all(|d| *d == f32::INFINITY));
+}

@@ -47,6 +47,12 @@ pub(super) struct Band<'a> {
     pub width: usize,
     pub row0: usize,
     pub depth_m: &'a mut [f32],
+    /// `None` for a depth-only buffer.
+    pub attributes: Option<BandAttributes<'a>>,
+}
+
+/// The same band of the id and weight buffers (as long as `Band::depth_m`).
+pub(super) struct BandAttributes<'a> {
     pub mesh_id: &'a mut [u32],
     pub triangle_id: &'a mut [u32],
     pub barycentric: &'a mut [[f32; 3]],
@@ -116,7 +122,8 @@ pub(super) fn draw_triangle(band: &mut Band<'_>, triangle: &ScreenTriangle, mesh
     if triangle.mapped { scan::<true>(band, triangle, mesh_id) } else { scan::<false>(band, triangle, mesh_id) }
 }
 
-/// `MAPPED = false` promises identity weights and skips the 3×3 product per written pixel.
+/// `MAPPED = false` promises identity weights and skips the 3×3 product per written pixel. A
+/// band without attribute buffers gets the depth alone, from the same arithmetic.
 fn scan<const MAPPED: bool>(band: &mut Band<'_>, triangle: &ScreenTriangle, mesh_id: u32) {
     let width = band.width;
     let band_rows = band.depth_m.len() / width;
@@ -189,18 +196,23 @@ fn scan<const MAPPED: bool>(band: &mut Band<'_>, triangle: &ScreenTriangle, mesh
         let start = (row as usize - band.row0) * width + col0 as usize;
         let span = start + first..start + last + 1;
         let depth = &mut band.depth_m[span.clone()];
-        let mesh_ids = &mut band.mesh_id[span.clone()];
-        let triangle_ids = &mut band.triangle_id[span.clone()];
-        let bary = &mut band.barycentric[span];
+        let Some(attributes) = band.attributes.as_mut() else {
+            for (j, depth) in depth.iter_mut().enumerate() {
+                let z = pixel_depth(iz_du * (first + j) as f32 + iz_row, z_min, z_max);
+                if z < *depth {
+                    *depth = z;
+                }
+            }
+            continue;
+        };
+        let mesh_ids = &mut attributes.mesh_id[span.clone()];
+        let triangle_ids = &mut attributes.triangle_id[span.clone()];
+        let bary = &mut attributes.barycentric[span];
         // Every pixel of the span is covered: no edge test in this loop, whose only branch is
         // the depth test.
         for (j, depth) in depth.iter_mut().enumerate() {
             let du = (first + j) as f32;
-            let inv_z = iz_du * du + iz_row;
-            // Comparisons instead of f32::min/max: cheaper, and a NaN fails the depth test.
-            let z = 1.0 / inv_z;
-            let z = if z > z_max { z_max } else { z };
-            let z = if z < z_min { z_min } else { z };
+            let z = pixel_depth(iz_du * du + iz_row, z_min, z_max);
             if z < *depth {
                 *depth = z;
                 mesh_ids[j] = mesh_id;
@@ -222,6 +234,15 @@ fn scan<const MAPPED: bool>(band: &mut Band<'_>, triangle: &ScreenTriangle, mesh
             }
         }
     }
+}
+
+/// The depth from the interpolated `1/z`, clamped to the triangle's range (comparisons instead
+/// of f32::min/max: cheaper, and a NaN fails the depth test).
+#[inline(always)]
+fn pixel_depth(inv_z: f32, z_min: f32, z_max: f32) -> f32 {
+    let z = 1.0 / inv_z;
+    let z = if z > z_max { z_max } else { z };
+    if z < z_min { z_min } else { z }
 }
 
 fn unit_clamp(w: f32) -> f32 {

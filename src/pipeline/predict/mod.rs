@@ -66,7 +66,7 @@ use super::refine::CropProjection;
 use super::targets::{depth_from_z_noce, focal_px, radius_from_r_norm};
 use super::PipelineError;
 use crate::dataset::Category;
-use crate::geometry::raster::{RasterBuffer, RasterConfig};
+use crate::geometry::raster::{DepthBuffer, RasterConfig};
 use crate::geometry::{ImageSize, Intrinsics, TriMesh};
 
 /// Settings of the whole pipeline.
@@ -425,14 +425,14 @@ thread_local! {
     /// A z-buffer per thread, kept between objects and images: a fresh 640×480 buffer is 7.4 MB
     /// of first-touch page faults, more than drawing an object costs, while `clear` resets only
     /// the rectangle the last draws touched.
-    static SCRATCH_BUFFER: Cell<Option<RasterBuffer>> = const { Cell::new(None) };
+    static SCRATCH_BUFFER: Cell<Option<DepthBuffer>> = const { Cell::new(None) };
 }
 
 /// Runs `f` with this thread's scratch z-buffer of `size` (made on first use). The buffer is
 /// taken out while `f` runs: a rayon thread that steals another object while it waits inside
 /// `f` (the rasterizer is parallel too) finds none and makes its own, never a shared one.
-fn with_scratch_buffer<T>(size: ImageSize, f: impl FnOnce(&mut RasterBuffer) -> T) -> T {
-    let mut buffer = SCRATCH_BUFFER.take().filter(|b| b.size() == size).unwrap_or_else(|| RasterBuffer::new(size));
+fn with_scratch_buffer<T>(size: ImageSize, f: impl FnOnce(&mut DepthBuffer) -> T) -> T {
+    let mut buffer = SCRATCH_BUFFER.take().filter(|b| b.size() == size).unwrap_or_else(|| DepthBuffer::new(size));
     let result = f(&mut buffer);
     SCRATCH_BUFFER.set(Some(buffer));
     result
@@ -469,7 +469,7 @@ fn recrop(detection: &Detection, rgb: &RgbImage, size: ImageSize, config: &CropC
 /// Stages 4–8 of one object (see the module docs). `intrinsics` must carry the image size;
 /// `buffer` is a scratch z-buffer of that size (reused between objects); the maps of
 /// `inputs.modes` must be of that size too (else the pose finds no correspondences).
-pub fn predict_object(inputs: &ObjectInputs<'_>, intrinsics: &Intrinsics, config: &PredictConfig, buffer: &mut RasterBuffer) -> ObjectPrediction {
+pub fn predict_object(inputs: &ObjectInputs<'_>, intrinsics: &Intrinsics, config: &PredictConfig, buffer: &mut DepthBuffer) -> ObjectPrediction {
     let detection = inputs.detection;
     let mut object = ObjectPrediction::new(inputs.index, detection);
     object.window = Some(inputs.window);
@@ -584,7 +584,7 @@ struct Solver<'a> {
 }
 
 impl Solver<'_> {
-    fn solve(&self, depth_m: f64, radius_m: f64, buffer: &mut RasterBuffer, timings: &mut ObjectTimings) -> Result<Solved, StageError> {
+    fn solve(&self, depth_m: f64, radius_m: f64, buffer: &mut DepthBuffer, timings: &mut ObjectTimings) -> Result<Solved, StageError> {
         let (inputs, intrinsics, config) = (self.inputs, self.intrinsics, self.config);
         let detection = inputs.detection;
         let size = buffer.size();
@@ -594,7 +594,7 @@ impl Solver<'_> {
         let lifted = lifted.map_err(|reason| StageError::new(Stage::Lift, reason))?;
         let start = Instant::now();
         buffer.clear();
-        let drawn = buffer.draw(&lifted.mesh_in_camera, &Similarity3::identity(), intrinsics, 0, &config.raster);
+        let drawn = buffer.draw(&lifted.mesh_in_camera, &Similarity3::identity(), intrinsics, &config.raster);
         timings.render_ms += ms_since(start);
         drawn.map_err(|err| StageError::new(Stage::Render, err.to_string()))?;
         let start = Instant::now();
@@ -616,8 +616,8 @@ impl Solver<'_> {
 
     /// Stage 8: the depth correction at the object's point, then [`Solver::solve`] again. The
     /// outcome says whether it was applied, and why not; applied, the corrected lift and pose.
-    fn rgb_od(&self, point: DepthPoint, lifted: &LiftResult, buffer: &mut RasterBuffer) -> (RgbOdOutcome, Option<(LiftResult, PoseResult)>) {
-        let rendered = buffer.hit(point.pixel.0, point.pixel.1).map(|hit| f64::from(hit.depth_m));
+    fn rgb_od(&self, point: DepthPoint, lifted: &LiftResult, buffer: &mut DepthBuffer) -> (RgbOdOutcome, Option<(LiftResult, PoseResult)>) {
+        let rendered = buffer.depth_at(point.pixel.0, point.pixel.1).map(f64::from);
         let not_applied = |reason: String| RgbOdOutcome::NotApplied { point, rendered_depth_m: rendered, reason };
         let correction = match correct_depth(lifted.depth_m(), lifted.radius_m(), point.depth_m, rendered) {
             Ok(correction) => correction,

@@ -17,7 +17,7 @@ use nalgebra::Similarity3;
 
 use super::{ImagePrediction, ObjectPrediction, ObjectStatus, RgbOdOutcome};
 use crate::dataset::Category;
-use crate::geometry::raster::{RasterBuffer, RasterConfig};
+use crate::geometry::raster::{DepthBuffer, RasterConfig};
 use crate::geometry::similarity::similarity_to_matrix4;
 use crate::io::glb::{write_glb, GlbMesh};
 use crate::io::html::{scene_page_html, ScenePage};
@@ -249,11 +249,11 @@ fn rgb_od_record(outcome: &RgbOdOutcome) -> RgbOdRecord {
 /// The ok objects' meshes rendered together: depth in millimetres (rounded, at most 65535),
 /// 0 where no mesh is seen.
 pub fn scene_depth_mm(prediction: &ImagePrediction, raster: &RasterConfig) -> Result<Depth16Image, PipelineError> {
-    let mut buffer = RasterBuffer::new(prediction.size);
+    let mut buffer = DepthBuffer::new(prediction.size);
     for object in prediction.objects.iter().filter(|o| o.is_ok()) {
         if let Some(lift) = &object.lift {
             buffer
-                .draw(&lift.mesh_in_camera, &Similarity3::identity(), &prediction.intrinsics, object.index as u32, raster)
+                .draw(&lift.mesh_in_camera, &Similarity3::identity(), &prediction.intrinsics, raster)
                 .map_err(|err| PipelineError::Predict(format!("rendering the scene depth: {err}")))?;
         }
     }

@@ -98,7 +98,7 @@ def build(name: str, meta: dict):
                     sample=(torch.randn(2, 4, crop, crop),))
         return net, MsosExport(net), spec
     if name == "nocs":
-        net = nets.NocsNet()
+        net = nets.NocsNet(bins=meta.get("nocs_bins", 0), decode=meta.get("nocs_decode", "peak"))
         spec = dict(inputs=["crop"], outputs=["nocs"], dynamic={"crop": {0: "batch"}, "nocs": {0: "batch"}},
                     sample=(torch.randn(2, 4, crop, crop),))
         return net, net, spec
@@ -133,12 +133,16 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--checkpoint", type=pathlib.Path, required=True)
     ap.add_argument("--out", type=pathlib.Path, required=True)
+    ap.add_argument("--nocs-decode", choices=nets.NocsNet.DECODINGS, default="peak",
+                    help="a binned NOCS head's decoding (msos_nets.decode_bins); ignored for other models")
     ap.add_argument("--data-seed", help="the `msos synth --seed` of the training data (default: what the shards record)")
     args = ap.parse_args()
 
     torch.manual_seed(0)  # the sample inputs of the export check
     ckpt = torch.load(args.checkpoint, weights_only=False, map_location="cpu")
     name, meta = ckpt["model_name"], ckpt["meta"]
+    if name == "nocs":
+        meta = {**meta, "nocs_decode": args.nocs_decode}
     net, wrapper, spec = build(name, meta)
     net.load_state_dict(ckpt["model"])
     wrapper.eval()
@@ -172,6 +176,9 @@ def main() -> None:
         # What the training's coarse meshes were cubified from: the GT voxels, or an MSOS model's
         # predictions (`msos crops --coarse-from`, the file it named).
         props["msos.refine_coarse_from"] = str(meta.get("coarse_from") or "gt voxels")
+    if name == "nocs":
+        # For the record (msos reads the colours either way): how the head predicts them.
+        props["msos.nocs_head"] = f"bins{net.bins}, {net.decode} decoding" if net.bins else "regression"
     if name == "detector2":
         props["msos.image_long_side"] = str(max(meta["image_width"], meta["image_height"]))
         props["msos.size_multiple"] = str(nets.DetectorNetV2.SIZE_MULTIPLE)
@@ -189,13 +196,30 @@ def main() -> None:
 
     session = ort.InferenceSession(str(tmp), providers=["CPUExecutionProvider"])
     worst = 0.0
+    # A binned NOCS head decodes around the arg-max bin: where two bins' logits tie to float
+    # precision, onnxruntime and torch may pick different ones and the value moves by up to a bin.
+    # Such pixels are allowed (at most 1 in 10^4, each within two bins); every other must agree.
+    ties_allowed = name == "nocs" and net.bins > 0
+    ties = 0
     for sample in [spec["sample"], *spec.get("extra_samples", [])]:
         feeds = {n: t.numpy() for n, t in zip(spec["inputs"], sample)}
         got = session.run(spec["outputs"], feeds)
         with torch.no_grad():
             want = wrapper(*sample)
         want = want if isinstance(want, tuple) else (want,)
-        worst = max(worst, max(float(np.max(np.abs(g - w.numpy()))) for g, w in zip(got, want)))
+        for g, w in zip(got, want):
+            diff = np.abs(g - w.numpy())
+            if ties_allowed:
+                tied = diff > TOLERANCE
+                if tied.sum() > 1e-4 * diff.size or diff.max() > 2.0 / net.bins:
+                    tmp.unlink()
+                    raise SystemExit(f"export check failed: {int(tied.sum())} of {diff.size} NOCS values differ, "
+                                     f"by up to {diff.max():.3g}")
+                ties += int(tied.sum())
+                diff = np.where(tied, 0.0, diff)
+            worst = max(worst, float(np.max(diff)))
+    if ties:
+        print(f"{ties} NOCS values decoded from a tied arg-max bin (allowed: within two bins)")
     if name == "refine":
         # The export aggregates with the padded neighbour list, training with index_add over
         # edges: check the two give the same vertices.

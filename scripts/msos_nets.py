@@ -13,7 +13,8 @@ Inputs are produced by the Rust crop code (`msos crops`), never re-implemented h
 * `RefineNet` crop [1,4,P,P], cubified mesh vertices [V,3] (normalised view frame), neighbour
               list [V,K], crop projection [1,5] -> refined vertices [V,3]: graph-conv stages
               with image features sampled at the vertices' projections (Mesh R-CNN)
-* `NocsNet`   crop [N,4,P,P] -> NOCS coordinates in [0,1] for each of the 6 classes [N,18,P,P]
+* `NocsNet`   crop [N,4,P,P] -> NOCS coordinates in [0,1] for each of the 6 classes [N,18,P,P],
+              regressed, or classified into bins and decoded (contract nocs/1 either way)
 * `DetectorNet` image [N,3,H,W] -> per-pixel class logits (7) + instance-boundary logit [N,8,H,W]
               (contract detector/1)
 * `DetectorNetV2` letterboxed image [N,3,H,W] (H, W multiples of 16) -> at stride 4: class
@@ -30,6 +31,7 @@ from torch.nn import functional as F
 
 NUM_CLASSES = 6  # bottle, bowl, camera, can, laptop, mug (ids 1..6; 0 = background)
 SYMMETRIC_CLASS_IDS = (1, 2, 4)  # bottle, bowl, can: symmetric about the object y axis
+MUG_CLASS_ID = 6  # symmetric too when its handle is hidden (the benchmark's handle_visibility)
 
 # z_noce and r_norm are predicted in log space around these constants, so the heads start near
 # typical values; the exported graph outputs the plain values (exp applied inside).
@@ -250,11 +252,26 @@ class ConvBnRelu(nn.Sequential):
 
 
 class NocsNet(nn.Module):
-    """A light U-Net: stride-2 stem, single-conv blocks; 18 sigmoid outputs (xyz per class)."""
+    """A light U-Net: stride-2 stem, single-conv blocks, skips at /2, /4, /8; two heads.
 
-    def __init__(self, width: int = 16):
+    * regression (`bins=0`, nocs/1's first head): 18 sigmoid outputs (xyz per class) at the crop's
+      resolution, from the decoder upsampled to full size and the input.
+    * classification (`bins=B`, the NOCS paper's): per class and coordinate, B logits over bins of
+      [0, 1], at half the crop's resolution (the decoder's last level). `forward` decodes them to the
+      same [N,18,P,P] colours (`decode_bins`, then each value repeated over its 2x2 pixels), so the
+      ONNX contract is nocs/1's either way; `forward_raw` gives the logits for the training's
+      cross-entropy, for one class per crop when `class_index` is given (3·B channels instead of 18·B).
+    """
+
+    # How `forward` decodes bin logits (`decode_bins`): "peak" or "mean". Not a trained
+    # parameter: the export chooses it (export_onnx.py --nocs-decode).
+    DECODINGS = ("peak", "mean")
+
+    def __init__(self, width: int = 16, bins: int = 0, decode: str = "peak"):
         super().__init__()
         w = width
+        self.bins = bins
+        self.decode = decode
         self.stem = ConvBnRelu(4, w, 2)  # /2
         self.d1 = nn.Sequential(ConvBnRelu(w, 2 * w, 2), ConvBnRelu(2 * w, 2 * w))  # /4
         self.d2 = nn.Sequential(ConvBnRelu(2 * w, 4 * w, 2), ConvBnRelu(4 * w, 4 * w))  # /8
@@ -262,18 +279,67 @@ class NocsNet(nn.Module):
         self.u2 = ConvBnRelu(8 * w + 4 * w, 4 * w)
         self.u1 = ConvBnRelu(4 * w + 2 * w, 2 * w)
         self.u0 = ConvBnRelu(2 * w + w, w)
-        self.head = nn.Conv2d(w + 4, 3 * NUM_CLASSES, 3, 1, 1)
+        if bins:
+            self.bin_hidden = ConvBnRelu(w, 2 * w)
+            self.bin_out = nn.Conv2d(2 * w, 3 * NUM_CLASSES * bins, 1)
+        else:
+            self.head = nn.Conv2d(w + 4, 3 * NUM_CLASSES, 3, 1, 1)
 
-    def forward(self, x):
+    def decoder(self, x):
+        """The decoder's last level, [N, width, P/2, P/2]."""
         s = self.stem(x)
         a = self.d1(s)
         b = self.d2(a)
         c = self.d3(b)
         y = self.u2(torch.cat([F.interpolate(c, scale_factor=2.0, mode="nearest"), b], 1))
         y = self.u1(torch.cat([F.interpolate(y, scale_factor=2.0, mode="nearest"), a], 1))
-        y = self.u0(torch.cat([F.interpolate(y, scale_factor=2.0, mode="nearest"), s], 1))
-        y = F.interpolate(y, scale_factor=2.0, mode="nearest")
-        return torch.sigmoid(self.head(torch.cat([y, x], 1)))
+        return self.u0(torch.cat([F.interpolate(y, scale_factor=2.0, mode="nearest"), s], 1))
+
+    def forward_raw(self, x, class_index: torch.Tensor | None = None):
+        """Regression: colours [N,18,P,P]. Bins: logits [N,18·B,P/2,P/2] (channel
+        `(3·class + coordinate)·B + bin`), or [N,3·B,P/2,P/2] for `class_index` [N] (0-based)."""
+        y = self.decoder(x)
+        if not self.bins:
+            y = F.interpolate(y, scale_factor=2.0, mode="nearest")
+            return torch.sigmoid(self.head(torch.cat([y, x], 1)))
+        h = self.bin_hidden(y)
+        if class_index is None:
+            return self.bin_out(h)
+        per_class = 3 * self.bins
+        weight = self.bin_out.weight.view(NUM_CLASSES, per_class, -1)[class_index]  # [N, 3B, C]
+        bias = self.bin_out.bias.view(NUM_CLASSES, per_class)[class_index]
+        return torch.einsum("nchw,nkc->nkhw", h, weight) + bias[:, :, None, None]
+
+    def forward(self, x):
+        out = self.forward_raw(x)
+        if not self.bins:
+            return out
+        n, _, h, w = out.shape
+        colours = decode_bins(out.view(n, 3 * NUM_CLASSES, self.bins, h, w), self.decode)
+        return F.interpolate(colours, scale_factor=2.0, mode="nearest")
+
+
+def decode_bins(logits: torch.Tensor, decode: str = "peak") -> torch.Tensor:
+    """[..., B, H, W] bin logits over [0, 1] -> [..., H, W] values.
+
+    * "peak": the softmax-weighted mean of the bin centres over the most likely bin and its two
+      neighbours: sub-bin precision, and a two-peaked distribution (a front/back ambiguity) decodes
+      to one of its peaks, not between them.
+    * "mean": the softmax-weighted mean over all bins (the expectation): a two-peaked distribution
+      decodes between its peaks, as a regression would.
+    """
+    bins = logits.shape[-3]
+    prob = torch.softmax(logits, dim=-3)
+    centres = ((torch.arange(bins, dtype=prob.dtype, device=logits.device) + 0.5) / bins).view(bins, 1, 1)
+    if decode == "mean":
+        return (prob * centres).sum(dim=-3)
+    if decode != "peak":
+        raise ValueError(f"unknown NOCS bin decoding {decode!r} (one of {NocsNet.DECODINGS})")
+    best = torch.argmax(logits, dim=-3, keepdim=True)
+    index = torch.arange(bins, dtype=torch.int64, device=logits.device).view(bins, 1, 1)
+    near = ((index - best).abs() <= 1).to(prob.dtype)
+    weight = prob * near
+    return (weight * centres).sum(dim=-3) / weight.sum(dim=-3)
 
 
 class DetectorNet(nn.Module):

@@ -5,7 +5,7 @@ Setup (once, into a project-local venv; torch from PyPI is ~3 GB with its CUDA w
 
 Usage:
     .venv/bin/python scripts/train.py --model msos     --data DATA/crops --out runs/msos     --epochs 12
-    .venv/bin/python scripts/train.py --model nocs     --data DATA/crops --out runs/nocs     --epochs 12
+    .venv/bin/python scripts/train.py --model nocs     --data DATA/crops --out runs/nocs     --epochs 12   [--nocs-bins 32]
     .venv/bin/python scripts/train.py --model msos2    --data DATA/crops --out runs/msos2    --epochs 8   (msos/2: shared encoder, MSOS + NOCS)
     .venv/bin/python scripts/train.py --model detector --data DATA/detector --out runs/detector --epochs 15
     .venv/bin/python scripts/train.py --model refine   --data DATA/crops --out runs/refine   --epochs 6 --batch 16
@@ -72,9 +72,23 @@ def symmetric_targets(nocs: torch.Tensor, steps: int = 12) -> torch.Tensor:
     return torch.stack(out)
 
 
-def nocs_loss(pred_all: torch.Tensor, target: torch.Tensor, valid: torch.Tensor, class_id: torch.Tensor) -> torch.Tensor:
+def symmetric_instances(batch) -> torch.Tensor:
+    """[B] bool: the instances whose NOCS target is ambiguous up to a rotation about the object y
+    axis: the symmetric classes (bottle, bowl, can), and mugs whose handle the frame does not show
+    (the shard's `handle_visible`, when it has one; the benchmark scores those as symmetric)."""
+    class_id = batch["class_id"]
+    sym = torch.zeros_like(class_id, dtype=torch.bool)
+    for c in nets.SYMMETRIC_CLASS_IDS:
+        sym |= class_id == c
+    if "handle_visible" in batch:
+        sym |= (class_id == nets.MUG_CLASS_ID) & (batch["handle_visible"] == 0)
+    return sym
+
+
+def nocs_loss(pred_all: torch.Tensor, target: torch.Tensor, valid: torch.Tensor, class_id: torch.Tensor,
+              is_sym: torch.Tensor) -> torch.Tensor:
     """Mean L1 over valid pixels of the GT class's 3 channels; min over y rotations for the
-    symmetric classes."""
+    instances `is_sym` marks (`symmetric_instances`)."""
     b = pred_all.shape[0]
     idx = (class_id - 1).clamp(min=0)
     pred = pred_all.view(b, nets.NUM_CLASSES, 3, *pred_all.shape[2:])[torch.arange(b), idx]
@@ -84,9 +98,6 @@ def nocs_loss(pred_all: torch.Tensor, target: torch.Tensor, valid: torch.Tensor,
     rotated = symmetric_targets(target)
     sym = ((pred.unsqueeze(0) - rotated).abs() * w.unsqueeze(0)).sum(dim=(2, 3, 4)) / denom.unsqueeze(0)
     sym = sym.min(dim=0).values
-    is_sym = torch.zeros_like(plain, dtype=torch.bool)
-    for c in nets.SYMMETRIC_CLASS_IDS:
-        is_sym |= class_id == c
     return torch.where(is_sym, sym, plain).mean()
 
 
@@ -107,17 +118,46 @@ def msos2_loss(model, batch):
     l_z = F.smooth_l1_loss(log_z, torch.log(batch["z_noce"] / nets.Z_NOCE_REF), beta=0.05)
     r_crop = nets.r_crop_from_r_norm(batch["r_norm"], batch["tau"], batch["focal_px"], model.crop_size)
     l_r = F.smooth_l1_loss(log_r, torch.log(r_crop / nets.R_CROP_REF), beta=0.05)
-    l_nocs = nocs_loss(nocs, batch["nocs"].float() / 255.0, batch["nocs_valid"].float(), batch["class_id"])
+    l_nocs = nocs_loss(nocs, batch["nocs"].float() / 255.0, batch["nocs_valid"].float(), batch["class_id"],
+                       symmetric_instances(batch))
     total = (LOSS_WEIGHTS["voxel"] * l_vox + LOSS_WEIGHTS["z"] * l_z + LOSS_WEIGHTS["r"] * l_r
              + LOSS_WEIGHTS["nocs"] * l_nocs)
     return total, {"voxel": l_vox.item(), "z": l_z.item(), "r": l_r.item(), "nocs": l_nocs.item()}
 
 
+def nocs_bins_loss(logits: torch.Tensor, target: torch.Tensor, valid: torch.Tensor, is_sym: torch.Tensor,
+                   bins: int) -> torch.Tensor:
+    """The NOCS paper's classification loss: cross-entropy of each coordinate's bin, averaged over
+    the valid pixels and the 3 coordinates; min over y rotations for the instances `is_sym` marks
+    (as `nocs_loss`). `logits` [B,3·bins,h,w] are the GT class's, at half the target's resolution: the
+    target is averaged over each 2x2 block's valid pixels, and a block counts when at least two of
+    its four pixels are valid."""
+    b, _, h, w = logits.shape
+    logp = F.log_softmax(logits.view(b, 3, bins, h, w), dim=2)
+    valid_sum = F.avg_pool2d(valid.unsqueeze(1), 2) * 4  # [B,1,h,w] valid pixels per block
+    target = F.avg_pool2d(target * valid.unsqueeze(1), 2) * 4 / valid_sum.clamp(min=1.0)
+    weight = (valid_sum >= 2).to(logits.dtype).squeeze(1)  # [B,h,w]
+    denom = weight.sum(dim=(1, 2)).clamp(min=1.0) * 3
+
+    def ce(t):
+        idx = (t * bins).floor().clamp(0, bins - 1).long().unsqueeze(2)  # [B,3,1,h,w]
+        return -(logp.gather(2, idx).squeeze(2) * weight.unsqueeze(1)).sum(dim=(1, 2, 3)) / denom
+
+    plain = ce(target)
+    sym = torch.stack([ce(t) for t in symmetric_targets(target)]).min(dim=0).values
+    return torch.where(is_sym, sym, plain).mean()
+
+
 def nocs_step_loss(model, batch):
-    pred = model(batch["input"])
     # `msos crops` stores NOCS colours (already decoded, z flip included) as 8-bit values.
     target = batch["nocs"].float() / 255.0
-    loss = nocs_loss(pred, target, batch["nocs_valid"].float(), batch["class_id"])
+    valid = batch["nocs_valid"].float()
+    is_sym = symmetric_instances(batch)
+    if model.bins:
+        logits = model.forward_raw(batch["input"], (batch["class_id"] - 1).clamp(min=0).long())
+        loss = nocs_bins_loss(logits, target, valid, is_sym, model.bins)
+    else:
+        loss = nocs_loss(model(batch["input"]), target, valid, batch["class_id"], is_sym)
     return loss, {"nocs": loss.item()}
 
 
@@ -252,7 +292,7 @@ MODELS = {
              ["input", "voxels", "z_noce", "r_norm"]),
     "msos2": ("crops", lambda meta: nets.MsosNetV2(meta["crop_size"], meta["voxel_size"]), msos2_loss,
               ["input", "voxels", "z_noce", "r_norm", "tau", "focal_px", "nocs", "nocs_valid", "class_id"]),
-    "nocs": ("crops", lambda meta: nets.NocsNet(), nocs_step_loss, ["input", "nocs", "nocs_valid", "class_id"]),
+    "nocs": ("crops", lambda meta: nets.NocsNet(bins=meta.get("nocs_bins", 0)), nocs_step_loss, ["input", "nocs", "nocs_valid", "class_id"]),
     "detector": ("detector", lambda meta: nets.DetectorNet(), detector_loss, ["image", "labels", "boundary"]),
     "refine": ("refine", make_refine, refine_loss, None),
     "detector2": ("detector2", None, detector2_data.detector2_loss, None),
@@ -295,6 +335,10 @@ def main() -> None:
     ap.add_argument("--width", type=int, default=20, help="detector2: network width")
     ap.add_argument("--hidden", type=int, default=64, help="refine: width of the vertex features of the graph convolutions")
     ap.add_argument("--laplacian-weight", type=float, default=0.0, help="refine: weight of the uniform-Laplacian smoothness term (0 = none)")
+    ap.add_argument("--nocs-bins", type=int, default=0,
+                    help="nocs: classify each coordinate into this many bins (the NOCS paper: 32); 0 = regress it")
+    ap.add_argument("--mug-handle-symmetry", action="store_true",
+                    help="nocs, msos2: a mug whose handle is hidden (the shards' handle_visible) counts as symmetric in the NOCS loss")
     ap.add_argument("--object-class-weight", type=float, default=2.0,
                     help="detector2: weight of the cross-entropy averaged over object cells alone (0 = over all cells only)")
     ap.add_argument("--stop-epoch", type=int, default=0,
@@ -321,6 +365,14 @@ def main() -> None:
     else:
         data, meta = load_shards(args.data, prefix)
         n = len(data[keys[0]])
+        if args.model == "nocs":
+            meta = {**meta, "nocs_bins": args.nocs_bins}
+        if args.mug_handle_symmetry:
+            if "handle_visible" not in data or "class_id" not in keys:
+                raise SystemExit(f"--mug-handle-symmetry: {args.data} has no handle_visible (shards from msos crops "
+                                 f"since 2026-12-21 have it), or --model {args.model} has no NOCS loss")
+            keys = [*keys, "handle_visible"]
+        meta = {**meta, "mug_handle_symmetry": args.mug_handle_symmetry}
 
         def make_batch(idx):
             return to_batch(data, keys, idx)

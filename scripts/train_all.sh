@@ -104,6 +104,13 @@ mix_shards refine "$work/r2/mix" "$work/r2/crops_v1" "$work/r2/crops_v2"
 $py scripts/train.py --model refine --data "$work/r2/mix" --out "$work/r2/runs/refine" --epochs 2 --batch 16 --lr 1e-3 --threads 1 \
   --seed 0 --hidden 32 --laplacian-weight 6
 
+# Not shipped (models/README.md, "NOCS: classification into bins against regression"): the NOCS
+# head compared on the refinement's crops (without --coarse-from), torch seed 0, 6 epochs each:
+#   $msos crops "$work/r2/$set" --split train --out "$work/nocs_ab/crops_$set" --size 96 --detector none   (v1, v2; mixed into mix96)
+#   $py scripts/train.py --model nocs --data "$work/nocs_ab/mix96" --out ... --epochs 6 --lr 2e-3 --threads 1 --seed 0 \
+#     [--nocs-bins 32] [--mug-handle-symmetry]
+#   $py scripts/export_onnx.py --checkpoint .../last.pt --out .../nocs.onnx [--nocs-decode peak|mean]
+
 $py scripts/export_onnx.py --checkpoint "$work/r2/runs/refine/last.pt" --out models/refine.onnx --data-seed 4,14
 $py scripts/export_onnx.py --checkpoint "$work/runs/nocs_mix/last.pt" --out models/nocs.onnx --data-seed 2,12
 $py scripts/export_onnx.py --checkpoint "$work/runs/detector_ft2/last.pt" --out models/detector.onnx --data-seed $train_seed

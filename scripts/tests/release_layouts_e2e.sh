@@ -2,7 +2,7 @@
 # The training loop on the NOCS release layouts, end to end on a tiny set (issue 14 item 3):
 # msos synth -> the CAMERA25 and REAL275 layouts (scripts/tests/synth_to_nocs_release.py) ->
 # msos crops over each -> one training step of every network (scripts/train.py) -> ONNX export
-# -> msos batch (GT masks, so every network runs) and msos predict (the exported detector) with
+# (the NOCS network with each head) -> msos batch (GT masks, so every network runs) and msos predict (the exported detector) with
 # the exported models. Checks that it all runs and reads back, not accuracy (one step).
 #
 #   bash scripts/tests/release_layouts_e2e.sh        (MSOS=path/to/msos, default target/release/msos)
@@ -16,6 +16,7 @@ py=.venv/bin/python
 msos=${MSOS:-target/release/msos}
 [[ -x $py ]] || { echo "no .venv (the training venv): see scripts/train.py" >&2; exit 1; }
 [[ -x $msos ]] || { echo "no $msos: cargo build --release" >&2; exit 1; }
+$py -m unittest scripts/tests/test_nocs_bins.py
 w=$(mktemp -d)
 trap 'rm -rf "$w"' EXIT
 $msos synth --out "$w/synth" --split train --scenes 2 --frames-per-scene 2 --seed 41 >/dev/null
@@ -24,7 +25,11 @@ for layout in camera25 real275; do
   python3 scripts/tests/synth_to_nocs_release.py "$w/synth" train "$data" --layout "$layout"
   $msos crops "$data" --layout "$layout" --split train --out "$data/shards" --size 96
   for net in msos nocs refine detector2; do
-    $py scripts/train.py --model "$net" --data "$data/shards" --out "$data/runs/$net" --epochs 1 --batch 4 --threads 2 >"$data/train_$net.log"
+    # The REAL275 layout's NOCS network has the binned head (classification), CAMERA25's regresses.
+    extra=()
+    [[ $layout == real275 && $net == nocs ]] && extra=(--nocs-bins 32 --mug-handle-symmetry)
+    $py scripts/train.py --model "$net" --data "$data/shards" --out "$data/runs/$net" --epochs 1 --batch 4 --threads 2 \
+      "${extra[@]}" >"$data/train_$net.log"
     tail -n 1 "$data/train_$net.log"
   done
   mkdir -p "$data/models"

@@ -30,7 +30,8 @@ use crate::pipeline::training::{
 /// with <name>.txt), turned into the NOCS frame (src/dataset/obj_models.rs).
 ///
 /// Per GT instance (MSOS and NOCS networks), `crops_NNNN.safetensors` holds: `input`
-/// f32 [N,4,P,P] (the exact inference crop), `class_id` i64 [N], `voxels` u8 [N,V,V,V]
+/// f32 [N,4,P,P] (the exact inference crop), `class_id` i64 [N], `handle_visible` u8 [N] (the
+/// GT's handle_visibility: 0 for a mug whose handle is hidden), `voxels` u8 [N,V,V,V]
 /// (normalised view frame), `z_noce` f32 [N], `r_norm` f32 [N], `nocs` u8 [N,3,P,P] (NOCS
 /// colour × 255), `nocs_valid` u8 [N,P,P], and `depth_m`, `radius_m`, `tau`, `focal_px` f32 [N]
 /// for evaluation. `refine_NNNN.safetensors`, row for row with the crops shard, holds the
@@ -278,6 +279,7 @@ fn crops_shard(crops: &[InstanceSample], config: &SampleConfig) -> anyhow::Resul
     let scalar = |f: fn(&InstanceSample) -> f32| crops.iter().map(f).collect::<Vec<f32>>();
     shard.add_f32("input", &[n, INPUT_CHANNELS, p, p], &cat_f32(|c| &c.input))?;
     shard.add_i64("class_id", &[n], &crops.iter().map(|c| i64::from(c.class_id)).collect::<Vec<_>>())?;
+    shard.add_u8("handle_visible", &[n], &crops.iter().map(|c| u8::from(c.handle_visible)).collect::<Vec<_>>())?;
     shard.add_u8("voxels", &[n, v, v, v], &cat_u8(|c| &c.voxels))?;
     shard.add_u8("nocs", &[n, 3, p, p], &cat_u8(|c| &c.nocs))?;
     shard.add_u8("nocs_valid", &[n, p, p], &cat_u8(|c| &c.nocs_valid))?;

@@ -58,6 +58,9 @@ pub struct SampleConfig {
 #[derive(Debug, Clone, PartialEq)]
 pub struct InstanceSample {
     pub class_id: u8,
+    /// The GT's `handle_visibility`: false for a mug whose handle the frame does not show (the
+    /// benchmark then scores its rotation as a symmetric object's; the NOCS loss treats it so).
+    pub handle_visible: bool,
     /// `[4, P, P]`, exactly the network input at inference.
     pub input: Vec<f32>,
     /// `V³`, 0 or 1, index `(z·V + y)·V + x`.
@@ -137,6 +140,7 @@ pub fn instance_sample(frame: &Frame, instance: &FrameInstance, mesh_in_object: 
     let (nocs, nocs_valid) = nocs_target(coord, &frame.mask, instance.instance_id, &crop.window);
     Ok(Ok(InstanceSample {
         class_id: instance.category.class_id(),
+        handle_visible: gt.handle_visible,
         input: crop.input,
         voxels: voxels.occupancy().iter().map(|&o| u8::from(o)).collect(),
         z_noce: z_noce(depth_m, tau, focal) as f32,

@@ -61,7 +61,7 @@ fn crops_shard_reads_back_as_the_targets_of_its_frames() {
     let spec = DatasetSpec::synth(&root, "val").unwrap();
     let options = ReadOptions { coord: true, depth: DepthChoice::Skip, gt: GtChoice::Required };
     let config = CropConfig::new(p);
-    let (mut inputs, mut classes, mut voxels) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut inputs, mut classes, mut voxels, mut handles) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let (mut z, mut r, mut tau, mut focal, mut depth, mut radius) = (vec![], vec![], vec![], vec![], vec![], vec![]);
     for id in list_frames(&spec).unwrap() {
         let frame = read_frame(&spec, &id, &options).unwrap();
@@ -75,6 +75,7 @@ fn crops_shard_reads_back_as_the_targets_of_its_frames() {
             let grid = voxelize(&mesh_in_view(&mesh, &pose).unwrap(), VoxelGrid::unit_cube(v).unwrap()).unwrap();
             inputs.extend(crop.input);
             classes.push(i64::from(instance.category.class_id()));
+            handles.push(u8::from(instance.gt.unwrap().handle_visible));
             voxels.push(grid.occupancy().to_vec());
             z.push(z_noce(depth_m, t, f) as f32);
             r.push(r_norm(radius_m, depth_m) as f32);
@@ -92,6 +93,7 @@ fn crops_shard_reads_back_as_the_targets_of_its_frames() {
     let class_ids: Vec<i64> =
         tensors.tensor("class_id").unwrap().data().chunks_exact(8).map(|b| i64::from_le_bytes(b.try_into().unwrap())).collect();
     assert_eq!(class_ids, classes);
+    assert_eq!(tensors.tensor("handle_visible").unwrap().data(), handles.as_slice(), "handle visibility");
     for (name, want) in [("z_noce", &z), ("r_norm", &r), ("tau", &tau), ("focal_px", &focal), ("depth_m", &depth), ("radius_m", &radius)] {
         assert_eq!(&f32s(&tensors, name), want, "{name}");
     }

@@ -89,7 +89,7 @@ pub struct RasterBuffer {
     triangle_id: Vec<u32>,
     barycentric: Vec<[f32; 3]>,
     /// Where draws may have written since the last clear: all that `clear` must reset.
-    dirty: DirtyRect,
+    dirty: PixelRect,
     setup: Setup,
 }
 
@@ -102,7 +102,7 @@ pub struct RasterBuffer {
 pub struct DepthBuffer {
     size: ImageSize,
     depth_m: Vec<f32>,
-    dirty: DirtyRect,
+    dirty: PixelRect,
     setup: Setup,
 }
 
@@ -116,28 +116,30 @@ struct Setup {
     screen_rows: Vec<(i64, i64)>,
 }
 
-/// The pixels that draws may have written since the buffer was last cleared (inclusive
-/// bounds; empty when `col0 > col1`).
+/// A rectangle of pixels (inclusive bounds; empty when `col0 > col1`): what a draw's triangles
+/// may touch, and a buffer's union of those since its last clear (all that `clear` must reset).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-struct DirtyRect {
+struct PixelRect {
     col0: usize,
     col1: usize,
     row0: usize,
     row1: usize,
 }
 
-impl DirtyRect {
+impl PixelRect {
     const EMPTY: Self = Self { col0: usize::MAX, col1: 0, row0: usize::MAX, row1: 0 };
 
-    fn include(&mut self, col0: usize, col1: usize, row0: usize, row1: usize) {
-        self.col0 = self.col0.min(col0);
-        self.col1 = self.col1.max(col1);
-        self.row0 = self.row0.min(row0);
-        self.row1 = self.row1.max(row1);
+    fn include(&mut self, other: &PixelRect) {
+        self.col0 = self.col0.min(other.col0);
+        self.col1 = self.col1.max(other.col1);
+        self.row0 = self.row0.min(other.row0);
+        self.row1 = self.row1.max(other.row1);
     }
 
-    fn is_empty(&self) -> bool {
-        self.col0 > self.col1 || self.row0 > self.row1
+    /// The rectangle, leaving this one empty; `None` when it was empty.
+    fn take(&mut self) -> Option<PixelRect> {
+        let rect = std::mem::replace(self, Self::EMPTY);
+        (rect.col0 <= rect.col1 && rect.row0 <= rect.row1).then_some(rect)
     }
 }
 
@@ -167,7 +169,7 @@ impl RasterBuffer {
             mesh_id: vec![NO_HIT; n],
             triangle_id: vec![NO_HIT; n],
             barycentric: vec![[0.0; 3]; n],
-            dirty: DirtyRect::EMPTY,
+            dirty: PixelRect::EMPTY,
             setup: Setup::default(),
         }
     }
@@ -176,10 +178,7 @@ impl RasterBuffer {
     /// new one per frame (fresh pages cost more than the drawing). Only the rectangle that
     /// draws touched since the last clear is reset.
     pub fn clear(&mut self) {
-        let d = self.dirty;
-        if d.is_empty() {
-            return;
-        }
+        let Some(d) = self.dirty.take() else { return };
         let width = self.size.width as usize;
         let range = d.row0 * width..(d.row1 + 1) * width;
         let (col0, col1) = (d.col0, d.col1 + 1);
@@ -197,7 +196,6 @@ impl RasterBuffer {
                 // Flat, so the zero fill is a memset.
                 barycentric[col0..col1].as_flattened_mut().fill(0.0);
             });
-        self.dirty = DirtyRect::EMPTY;
     }
 
     /// Z-buffers one mesh into the buffer (several meshes share one buffer: a scene).
@@ -220,12 +218,11 @@ impl RasterBuffer {
         if mesh_id == NO_HIT {
             return Err(GeometryError::InvalidRaster(format!("mesh id {NO_HIT} is reserved for empty pixels")));
         }
-        let Some(rect) = self.setup.prepare(mesh, camera_from_object, intrinsics, self.size, config)? else {
+        let Some(bands) = self.setup.prepare(mesh, camera_from_object, intrinsics, self.size, config)? else {
             return Ok(());
         };
-        self.dirty.include(rect.col0, rect.col1, rect.row0, rect.row1);
-        let w = self.size.width as usize;
-        let (range, chunk, rows_per_band) = band_layout(&rect, w);
+        self.dirty.include(&bands.rect);
+        let (range, chunk) = (bands.range.clone(), bands.chunk);
         let setup = &self.setup;
         self.depth_m[range.clone()]
             .par_chunks_mut(chunk)
@@ -235,8 +232,7 @@ impl RasterBuffer {
             .enumerate()
             .for_each(|(i, (((depth_m, mesh_ids), triangle_ids), barycentric))| {
                 let attributes = Some(BandAttributes { mesh_id: mesh_ids, triangle_id: triangle_ids, barycentric });
-                let mut band = Band { width: w, row0: rect.row0 + i * rows_per_band, depth_m, attributes };
-                setup.draw_band(&mut band, mesh_id);
+                setup.draw_band(&mut bands.band(i, depth_m, attributes), mesh_id);
             });
         Ok(())
     }
@@ -290,23 +286,19 @@ impl std::fmt::Debug for DepthBuffer {
 impl DepthBuffer {
     /// An empty buffer.
     pub fn new(size: ImageSize) -> Self {
-        Self { size, depth_m: vec![f32::INFINITY; size.area()], dirty: DirtyRect::EMPTY, setup: Setup::default() }
+        Self { size, depth_m: vec![f32::INFINITY; size.area()], dirty: PixelRect::EMPTY, setup: Setup::default() }
     }
 
     /// Empties the buffer, keeping its allocation; only the rectangle that draws touched since
     /// the last clear is reset (as [`RasterBuffer::clear`]).
     pub fn clear(&mut self) {
-        let d = self.dirty;
-        if d.is_empty() {
-            return;
-        }
+        let Some(d) = self.dirty.take() else { return };
         let width = self.size.width as usize;
         let (col0, col1) = (d.col0, d.col1 + 1);
         self.depth_m[d.row0 * width..(d.row1 + 1) * width]
             .par_chunks_mut(width)
             .with_min_len(MIN_BAND_ROWS)
             .for_each(|row| row[col0..col1].fill(f32::INFINITY));
-        self.dirty = DirtyRect::EMPTY;
     }
 
     /// Z-buffers one mesh into the buffer, as [`RasterBuffer::draw`] does (same conventions,
@@ -318,17 +310,14 @@ impl DepthBuffer {
         intrinsics: &Intrinsics,
         config: &RasterConfig,
     ) -> Result<(), GeometryError> {
-        let Some(rect) = self.setup.prepare(mesh, camera_from_object, intrinsics, self.size, config)? else {
+        let Some(bands) = self.setup.prepare(mesh, camera_from_object, intrinsics, self.size, config)? else {
             return Ok(());
         };
-        self.dirty.include(rect.col0, rect.col1, rect.row0, rect.row1);
-        let w = self.size.width as usize;
-        let (range, chunk, rows_per_band) = band_layout(&rect, w);
+        self.dirty.include(&bands.rect);
         let setup = &self.setup;
-        self.depth_m[range].par_chunks_mut(chunk).enumerate().for_each(|(i, depth_m)| {
-            let mut band = Band { width: w, row0: rect.row0 + i * rows_per_band, depth_m, attributes: None };
+        self.depth_m[bands.range.clone()].par_chunks_mut(bands.chunk).enumerate().for_each(|(i, depth_m)| {
             // No mesh id is stored.
-            setup.draw_band(&mut band, 0);
+            setup.draw_band(&mut bands.band(i, depth_m, None), 0);
         });
         Ok(())
     }
@@ -351,27 +340,32 @@ impl DepthBuffer {
     }
 }
 
-/// The pixel rectangle (inclusive bounds) that a draw's screen triangles may touch.
-#[derive(Debug, Clone, Copy)]
-struct PixelRect {
-    col0: usize,
-    col1: usize,
-    row0: usize,
-    row1: usize,
+/// How pass 2 splits a draw's rows into bands (about four per thread): the rectangle the
+/// triangles may touch, the buffer index range of its rows, and the elements per band.
+struct Bands {
+    rect: PixelRect,
+    range: std::ops::Range<usize>,
+    chunk: usize,
+    width: usize,
 }
 
-/// How pass 2 splits a draw's rows into bands: the buffer index range of rows `row0..=row1`,
-/// the elements per band and the rows per band (about four bands per thread).
-fn band_layout(rect: &PixelRect, width: usize) -> (std::ops::Range<usize>, usize, usize) {
-    let rows = rect.row1 - rect.row0 + 1;
-    let rows_per_band = rows.div_ceil(4 * rayon::current_num_threads()).max(MIN_BAND_ROWS);
-    (rect.row0 * width..(rect.row1 + 1) * width, rows_per_band * width, rows_per_band)
+impl Bands {
+    fn new(rect: PixelRect, width: usize) -> Self {
+        let rows_per_band = (rect.row1 - rect.row0 + 1).div_ceil(4 * rayon::current_num_threads()).max(MIN_BAND_ROWS);
+        Self { range: rect.row0 * width..(rect.row1 + 1) * width, chunk: rows_per_band * width, width, rect }
+    }
+
+    /// Band `i`, whose depth chunk (and attribute chunks) the caller split off at `chunk`.
+    fn band<'a>(&self, i: usize, depth_m: &'a mut [f32], attributes: Option<BandAttributes<'a>>) -> Band<'a> {
+        Band { width: self.width, row0: self.rect.row0 + i * (self.chunk / self.width), depth_m, attributes }
+    }
 }
 
 impl Setup {
     /// Pass 1: checks the draw (see [`RasterBuffer::draw`]), moves the vertices to the camera
-    /// frame, and clips and projects every triangle once, in mesh order. Returns the rectangle
-    /// the triangles may touch, or `None` when none survives. Fails before any pixel is written.
+    /// frame, and clips and projects every triangle once, in mesh order. Returns the bands of the
+    /// rectangle the triangles may touch, or `None` when none survives. Fails before any pixel is
+    /// written.
     fn prepare(
         &mut self,
         mesh: &TriMesh,
@@ -379,7 +373,7 @@ impl Setup {
         intrinsics: &Intrinsics,
         size: ImageSize,
         config: &RasterConfig,
-    ) -> Result<Option<PixelRect>, GeometryError> {
+    ) -> Result<Option<Bands>, GeometryError> {
         validate(mesh, intrinsics, size, config)?;
         let (fx, fy, cx, cy) = (intrinsics.fx(), intrinsics.fy(), intrinsics.cx(), intrinsics.cy());
         let planes = ClipPlanes::new(fx, fy, cx, cy, size.width, size.height, config.near_m);
@@ -443,7 +437,8 @@ impl Setup {
         self.screen_rows.clear();
         self.screen_rows.extend(screen.iter().map(|t| t.rows));
         // Screen triangles' boxes are clipped to the image: the bounds are ≥ 0.
-        Ok(Some(PixelRect { col0: col0 as usize, col1: col1 as usize, row0: row0 as usize, row1: row1 as usize }))
+        let rect = PixelRect { col0: col0 as usize, col1: col1 as usize, row0: row0 as usize, row1: row1 as usize };
+        Ok(Some(Bands::new(rect, size.width as usize)))
     }
 
     /// Pass 2 for one band: the triangles that reach it, in mesh order (so the image does not

@@ -2,7 +2,7 @@
 # The training loop on the NOCS release layouts, end to end on a tiny set (issue 14 item 3):
 # msos synth -> the CAMERA25 and REAL275 layouts (scripts/tests/synth_to_nocs_release.py) ->
 # msos crops over each -> one training step of every network (scripts/train.py) -> ONNX export
-# (the NOCS network with each head) -> msos batch (GT masks, so every network runs) and msos predict (the exported detector) with
+# (the NOCS network with each head) -> int8 copies (scripts/quantize_onnx.py) -> msos batch (GT masks, so every network runs) and msos predict (the exported detector) with
 # the exported models. Checks that it all runs and reads back, not accuracy (one step).
 #
 #   bash scripts/tests/release_layouts_e2e.sh        (MSOS=path/to/msos, default target/release/msos)
@@ -16,7 +16,7 @@ py=.venv/bin/python
 msos=${MSOS:-target/release/msos}
 [[ -x $py ]] || { echo "no .venv (the training venv): see scripts/train.py" >&2; exit 1; }
 [[ -x $msos ]] || { echo "no $msos: cargo build --release" >&2; exit 1; }
-$py -m unittest scripts/tests/test_nocs_bins.py
+$py -m unittest scripts/tests/test_nocs_bins.py scripts/tests/test_quantize.py
 w=$(mktemp -d)
 trap 'rm -rf "$w"' EXIT
 $msos synth --out "$w/synth" --split train --scenes 2 --frames-per-scene 2 --seed 41 >/dev/null
@@ -39,6 +39,16 @@ for layout in camera25 real275; do
   $py scripts/export_onnx.py --checkpoint "$data/runs/detector2/last.pt" --out "$data/models/detector.onnx" >/dev/null
   $msos batch "$data" --layout "$layout" --split train --out "$data/batch" --detections gt --models "$data/models" --shape-samples 500
   $msos eval "$data/batch/results.jsonl" --iou legacy | head -n 4
+  # Int8 copies (scripts/quantize_onnx.py), calibrated on the same shards; msos reads them under
+  # the float models' contracts. The detector here is detector/2, which stays float.
+  mkdir -p "$data/models_int8"
+  for net in msos nocs refine; do
+    $py scripts/quantize_onnx.py --model "$data/models/$net.onnx" --out "$data/models_int8/$net.onnx" \
+      --calibration "$data/shards" --samples 4 --check 2 >"$data/quantize_$net.log" 2>&1
+    grep '^wrote' "$data/quantize_$net.log"
+  done
+  cp "$data/models/detector.onnx" "$data/models_int8/"
+  $msos batch "$data" --layout "$layout" --split train --out "$data/batch_int8" --detections gt --models "$data/models_int8" --shape-samples 500
   case $layout in
     camera25) image="$data/CAMERA/train/00000/0000_color.png"; k=camera ;;
     real275) image="$data/Real/train/scene_1/0000_color.png"; k=real ;;

@@ -82,7 +82,9 @@ pub fn run(args: DoctorArgs) -> anyhow::Result<super::ExitCode> {
             },
             None => "not a contract this msos uses".to_owned(),
         };
-        println!("  {name}: {id}: {verdict}");
+        // An int8 copy (scripts/quantize_onnx.py) says so: it reads as its float model does.
+        let int8 = if info.metadata.contains_key("msos.quantization") { " (int8 copy)" } else { "" };
+        println!("  {name}: {id}: {verdict}{int8}");
         println!("      inputs:  {}", info.inputs.join("; "));
         println!("      outputs: {}", info.outputs.join("; "));
     }

@@ -120,3 +120,100 @@ fn refinement_model_checks_its_inputs() {
     let refined = refine.refine(&crop, &mesh, &projection).unwrap();
     assert_eq!(refined.positions().len(), mesh.positions().len());
 }
+
+/// The refinement's per-object sessions run on the calling thread when there are several
+/// (`OnnxModel::load_sessions`), on the shared pool when there is one: both give the same
+/// vertices, bit for bit, also when two threads run at once.
+#[test]
+fn refinement_on_the_calling_thread_equals_the_shared_pool_bit_for_bit() {
+    let path = shipped_models_dir().join("refine.onnx");
+    let pool = |threads| rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    let shared = pool(1).install(|| RefineModel::load(runtime(), &path)).unwrap();
+    let caller = pool(2).install(|| RefineModel::load(runtime(), &path)).unwrap();
+    let p = shared.crop_size();
+    let mesh = msos::geometry::mesh::uv_sphere(nalgebra::Point3::origin(), 0.3, 12, 16).unwrap();
+    let intrinsics = msos::geometry::Intrinsics::camera25();
+    let window = msos::pipeline::crop::CropWindow::for_box(&PixelBox { x_min: 300.0, y_min: 200.0, x_max: 339.0, y_max: 259.0 }, &CropConfig::new(p)).unwrap();
+    let projection = CropProjection::new(&window, &intrinsics, 0.1).unwrap();
+    let crop: Vec<f32> = (0..4 * p * p).map(|i| ((i * 7919) % 1000) as f32 / 500.0 - 1.0).collect();
+    let want = shared.refine(&crop, &mesh, &projection).unwrap();
+    let (a, b) = pool(2).install(|| rayon::join(|| caller.refine(&crop, &mesh, &projection).unwrap(), || caller.refine(&crop, &mesh, &projection).unwrap()));
+    assert!(want.positions().iter().zip(mesh.positions()).any(|(x, y)| x != y), "the refinement moved nothing");
+    assert_eq!(a.positions(), want.positions());
+    assert_eq!(b.positions(), want.positions());
+}
+
+/// The int8 copies (`models/int8/`, scripts/quantize_onnx.py): each is the shipped float model of
+/// the same name quantized (its `msos.*` metadata is the float model's, plus how it was
+/// quantized; the refinement, which int8 does not speed up, is the float file itself), loads
+/// under the same contract, and gives nearly the float model's outputs on the example's crops.
+/// The bounds are a few times the differences measured when they were made (models/README.md,
+/// "Int8 copies").
+#[test]
+fn int8_copies_are_the_shipped_models_quantized_and_agree_with_them_on_example_crops() {
+    let runtime = runtime();
+    let float_dir = shipped_models_dir();
+    let int8_dir = float_dir.join("int8");
+    for name in ["msos.onnx", "nocs.onnx", "detector.onnx"] {
+        let float = msos::pipeline::models::inspect(runtime, &float_dir.join(name)).unwrap().metadata;
+        let int8 = msos::pipeline::models::inspect(runtime, &int8_dir.join(name)).unwrap().metadata;
+        let how = int8.get("msos.quantization").unwrap_or_else(|| panic!("{name}: no msos.quantization"));
+        assert!(how.starts_with("int8 QDQ"), "{name}: {how}");
+        let own: std::collections::BTreeMap<_, _> = int8.iter().filter(|(k, _)| !k.starts_with("msos.quantization")).collect();
+        let shipped: std::collections::BTreeMap<_, _> = float.iter().filter(|(k, _)| k.starts_with("msos.")).collect();
+        assert_eq!(own, shipped, "{name}: re-quantize after a new export (scripts/quantize_onnx.py)");
+    }
+    assert_eq!(std::fs::read(int8_dir.join("refine.onnx")).unwrap(), std::fs::read(float_dir.join("refine.onnx")).unwrap());
+
+    let photo = read_photo(&example("color.png")).unwrap();
+    let (w, h) = (photo.width(), photo.height());
+    let intrinsics = resolve_intrinsics(example("K.json").to_str().unwrap()).unwrap();
+    let detections = read_detections_json(&example("detections.json"), w, h).unwrap();
+    let focal = focal_px(&intrinsics);
+    let cut = |size: usize| -> Vec<_> {
+        detections
+            .iter()
+            .map(|d| {
+                let [x_min, y_min, x_max, y_max] = d.bbox;
+                crop_detection(photo.as_raw(), &d.mask, w, h, &PixelBox { x_min, y_min, x_max, y_max }, &CropConfig::new(size)).unwrap()
+            })
+            .collect()
+    };
+
+    let (msos_f, msos_q) = (MsosModel::load(runtime, &float_dir.join("msos.onnx")).unwrap(), MsosModel::load(runtime, &int8_dir.join("msos.onnx")).unwrap());
+    let crops = cut(msos_f.crop_size());
+    let (a, b) = (msos_f.predict(&inputs_of(&crops, &detections, focal)).unwrap(), msos_q.predict(&inputs_of(&crops, &detections, focal)).unwrap());
+    for (f, q) in a.iter().zip(&b) {
+        let z = (q.z_noce / f.z_noce - 1.0).abs();
+        let r = (q.r_norm / f.r_norm - 1.0).abs();
+        let both = f.voxel_logits.iter().zip(&q.voxel_logits).filter(|(x, y)| **x > 0.0 && **y > 0.0).count();
+        let either = f.voxel_logits.iter().zip(&q.voxel_logits).filter(|(x, y)| **x > 0.0 || **y > 0.0).count();
+        let occupancy_iou = both as f64 / either.max(1) as f64;
+        eprintln!("int8 msos: z_noce {z:.4}, r_norm {r:.4} (relative), occupancy IoU {occupancy_iou:.3}");
+        assert!(z < 0.03 && r < 0.03, "z_noce or r_norm moved by {z:.4} / {r:.4} (relative)");
+        // Voxels at the surface (logits near 0) may flip; the occupied volume stays.
+        assert!(occupancy_iou > 0.75, "occupancy IoU {occupancy_iou:.3}");
+    }
+
+    let (nocs_f, nocs_q) = (NocsModel::load(runtime, &float_dir.join("nocs.onnx")).unwrap(), NocsModel::load(runtime, &int8_dir.join("nocs.onnx")).unwrap());
+    let crops = cut(nocs_f.crop_size());
+    let (a, b) = (nocs_f.predict(&inputs_of(&crops, &detections, focal)).unwrap(), nocs_q.predict(&inputs_of(&crops, &detections, focal)).unwrap());
+    for (f, q) in a.iter().zip(&b) {
+        let mean = f.iter().zip(q).map(|(x, y)| f64::from((x - y).abs())).sum::<f64>() / f.len() as f64;
+        eprintln!("int8 nocs: mean |difference| {mean:.4}");
+        assert!(mean < 0.01, "NOCS colours moved by {mean:.4} on average");
+    }
+
+    let (det_f, det_q) = (DetectorModel::load(runtime, &float_dir.join("detector.onnx")).unwrap(), DetectorModel::load(runtime, &int8_dir.join("detector.onnx")).unwrap());
+    let (a, b) = (det_f.detect(photo.as_raw(), w, h, &DetectorConfig::default()).unwrap(), det_q.detect(photo.as_raw(), w, h, &DetectorConfig::default()).unwrap());
+    let iou = |x: &[bool], y: &[bool]| {
+        let inter = x.iter().zip(y).filter(|(p, q)| **p && **q).count();
+        let union = x.iter().zip(y).filter(|(p, q)| **p || **q).count();
+        inter as f64 / union.max(1) as f64
+    };
+    for f in &a {
+        let best = b.iter().filter(|q| q.category == f.category).map(|q| iou(&f.mask, &q.mask)).fold(0.0, f64::max);
+        eprintln!("int8 detector: {:?} best mask IoU {best:.3}", f.category);
+        assert!(best > 0.8, "{:?}: the int8 detector's best mask IoU with the float one's is {best:.3}", f.category);
+    }
+}

@@ -123,6 +123,22 @@ fn binary_reports_a_file_that_is_not_a_library() {
 }
 
 #[test]
+fn doctor_marks_the_int8_copies() {
+    let models = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models");
+    let out = msos_bin().args(["doctor", "--models"]).arg(models.join("int8")).output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
+    for line in ["msos.onnx: msos/2: contract OK (int8 copy)", "nocs.onnx: nocs/1: contract OK (int8 copy)", "detector.onnx: detector/1: contract OK (int8 copy)"] {
+        assert!(stdout.contains(line), "{line}\n{stdout}");
+    }
+    // The refinement is the float file itself.
+    assert!(stdout.contains("refine.onnx: refine/1: contract OK\n"), "{stdout}");
+    let out = msos_bin().args(["doctor", "--models"]).arg(&models).output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("msos.onnx: msos/2: contract OK\n") && !stdout.contains("int8"), "{stdout}");
+}
+
+#[test]
 fn doctor_lists_runtime_and_presets() {
     let out = msos_bin().args(["doctor", "--models", data_path(&["onnx"]).to_str().unwrap()]).output().unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);

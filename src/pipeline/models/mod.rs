@@ -113,15 +113,24 @@ impl OnnxModel {
         self.contract.id
     }
 
-    /// [`OnnxModel::load`] with `count` sessions of the model, for a model that is run once per
-    /// object from several threads: one session serialises the runs behind its lock, and a run
-    /// of a small graph does not keep two cores busy on its own.
+    /// A model that is run once per object from several threads: `count` sessions, so that
+    /// runs do not queue on one session's lock, and each run on the thread that calls it
+    /// ([`SessionThreads::Caller`]) when there are several, because the objects already keep
+    /// the cores busy: a small graph's operators split over the shared pool cost more in
+    /// hand-offs than they gain, while another object's run waits for the same threads.
     pub fn load_sessions(runtime: &Runtime, path: &Path, contract: &ModelContract, count: usize) -> Result<Self, PipelineError> {
-        let mut model = Self::load(runtime, path, contract)?;
+        let threads = if count > 1 { SessionThreads::Caller } else { SessionThreads::Shared };
+        let session = open_session_with(runtime, path, threads)?;
+        let metadata = read_metadata(&session, path)?;
+        check_contract(&session, &metadata, contract).map_err(|problem| PipelineError::Contract {
+            path: path.to_path_buf(),
+            problem,
+        })?;
+        let mut sessions = vec![Mutex::new(session)];
         for _ in 1..count {
-            model.sessions.push(Mutex::new(open_session(runtime, path)?));
+            sessions.push(Mutex::new(open_session_with(runtime, path, threads)?));
         }
-        Ok(model)
+        Ok(Self { sessions, path: path.to_path_buf(), metadata, contract: *contract })
     }
 
     pub fn path(&self) -> &Path {
@@ -275,16 +284,37 @@ pub fn check_file(runtime: &Runtime, path: &Path, contract: &ModelContract) -> R
     OnnxModel::load(runtime, path, contract).map(|_| ())
 }
 
+/// Where a session's operators run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum SessionThreads {
+    /// On the runtime's global intra-op pool, shared by every such session.
+    Shared,
+    /// On the thread that calls `run`, with no pool of its own (an independent pool of one
+    /// thread: ONNX Runtime then starts no thread).
+    Caller,
+}
+
 fn open_session(runtime: &Runtime, path: &Path) -> Result<Session, PipelineError> {
+    open_session_with(runtime, path, SessionThreads::Shared)
+}
+
+fn open_session_with(runtime: &Runtime, path: &Path, threads: SessionThreads) -> Result<Session, PipelineError> {
     if !path.is_file() {
         return Err(PipelineError::ModelFile { path: path.to_path_buf(), message: "no such file".to_owned() });
     }
     let context = |what: &str| format!("{what} for {}", path.display());
     // The builder's error type carries the builder back; only its message is of use here.
-    runtime
+    let mut builder = runtime
         .session_builder(path)?
         .with_optimization_level(GraphOptimizationLevel::All)
-        .map_err(|err| PipelineError::ort(context("setting the optimisation level"), err))?
+        .map_err(|err| PipelineError::ort(context("setting the optimisation level"), err))?;
+    if threads == SessionThreads::Caller {
+        let setting = |err| PipelineError::ort(context("setting the session's threads"), err);
+        builder = builder.with_independent_thread_pool().map_err(setting)?;
+        builder = builder.with_intra_threads(1).map_err(setting)?;
+        builder = builder.with_inter_threads(1).map_err(setting)?;
+    }
+    builder
         .commit_from_file(path)
         .map_err(|err| PipelineError::ModelFile { path: path.to_path_buf(), message: err.to_string() })
 }

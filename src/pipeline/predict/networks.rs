@@ -61,11 +61,20 @@ pub struct ShippedNetworks {
 impl ShippedNetworks {
     /// Loads `DIR/msos.onnx`, `DIR/nocs.onnx` and, with `with_refinement`, `DIR/refine.onnx`,
     /// and checks that the refinement refines the MSOS model's voxel grid. Their crop sizes may
-    /// differ ([`Networks::nocs_crop_size`]).
+    /// differ ([`Networks::nocs_crop_size`]). The MSOS model (most of the loading time: its
+    /// graph is the largest) loads beside the other two; an error is the first in that order
+    /// (msos, nocs, refine), as if they had loaded one after the other.
     pub fn load(runtime: &Runtime, dir: &Path, with_refinement: bool) -> Result<Self, PipelineError> {
-        let msos = MsosModel::load(runtime, &dir.join("msos.onnx"))?;
-        let nocs = NocsModel::load(runtime, &dir.join("nocs.onnx"))?;
-        let refine = if with_refinement { Some(RefineModel::load(runtime, &dir.join("refine.onnx"))?) } else { None };
+        let (msos, rest) = rayon::join(
+            || MsosModel::load(runtime, &dir.join("msos.onnx")),
+            || -> Result<_, PipelineError> {
+                let nocs = NocsModel::load(runtime, &dir.join("nocs.onnx"))?;
+                let refine = if with_refinement { Some(RefineModel::load(runtime, &dir.join("refine.onnx"))?) } else { None };
+                Ok((nocs, refine))
+            },
+        );
+        let msos = msos?;
+        let (nocs, refine) = rest?;
         if let Some(refine) = &refine
             && refine.voxel_size() != msos.voxel_size()
         {
@@ -122,16 +131,22 @@ pub struct LoadedModels {
 }
 
 impl LoadedModels {
-    /// Loads the runtime, then the networks, then the detector if asked for; every contract
-    /// is checked and errors name the file.
+    /// Loads the runtime, then the networks and, beside them, the detector if asked for;
+    /// every contract is checked and errors name the file (the networks' first, as if loaded
+    /// one after the other). Loading side by side took a whole `msos predict` process with the
+    /// shipped detector from 292–301 to 256–275 ms on 2 cores (README, Speed).
     pub fn load(request: &ModelsRequest<'_>) -> Result<Self, PipelineError> {
         let runtime = Runtime::global(request.runtime)?;
-        let networks = ShippedNetworks::load(runtime, request.dir, request.refine)?;
-        let detector = match request.detector {
-            DetectorChoice::None => None,
-            DetectorChoice::Folder => Some(DetectorModel::load(runtime, &request.dir.join("detector.onnx"))?),
-            DetectorChoice::File(path) => Some(DetectorModel::load(runtime, path)?),
-        };
+        let (networks, detector) = rayon::join(
+            || ShippedNetworks::load(runtime, request.dir, request.refine),
+            || match request.detector {
+                DetectorChoice::None => Ok(None),
+                DetectorChoice::Folder => DetectorModel::load(runtime, &request.dir.join("detector.onnx")).map(Some),
+                DetectorChoice::File(path) => DetectorModel::load(runtime, path).map(Some),
+            },
+        );
+        let networks = networks?;
+        let detector = detector?;
         Ok(Self { runtime, networks, detector })
     }
 

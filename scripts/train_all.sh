@@ -111,8 +111,26 @@ $py scripts/train.py --model refine --data "$work/r2/mix" --out "$work/r2/runs/r
 #     [--nocs-bins 32] [--mug-handle-symmetry]
 #   $py scripts/export_onnx.py --checkpoint .../last.pt --out .../nocs.onnx [--nocs-decode peak|mean]
 
+# The shipped nocs model (2026-12-21): the regression head from scratch on the refinement's sets
+# (seeds 4, 14), then fine-tuned on those and the seed 2 / 12 sets together (models/README.md,
+# "NOCS: longer training on four sets"); 32 + 50 min on 2 cores.
+for set in v1 v2; do
+  $msos crops "$work/r2/$set" --split train --out "$work/nocs_ab/crops_$set" --size 96 --detector none
+done
+mix_shards crops "$work/nocs_ab/mix96" "$work/nocs_ab/crops_v1" "$work/nocs_ab/crops_v2"
+$py scripts/train.py --model nocs --data "$work/nocs_ab/mix96" --out "$work/nocs_ab/bins0" --epochs 6 --lr 2e-3 --threads 1 --seed 0
+mkdir -p "$work/t12/mix4"
+for pair in nocs_ab/crops_v1:r2v1 nocs_ab/crops_v2:r2v2 t12/crops_v1:t12v1 t12/crops_v2:t12v2; do
+  for f in "$work/${pair%%:*}"/crops_*.safetensors; do
+    ln -sf "$(realpath "$f")" "$work/t12/mix4/crops_${pair##*:}_$(basename "$f" | sed 's/^crops_//')"
+  done
+done
+cp "$work/t12/crops_v2/meta.json" "$work/t12/mix4/meta.json"
+$py scripts/train.py --model nocs --data "$work/t12/mix4" --out "$work/t12/runs/nocs_ft" --epochs 6 --lr 1e-3 --threads 2 --seed 0 \
+  --init "$work/nocs_ab/bins0/last.pt"
+
 $py scripts/export_onnx.py --checkpoint "$work/r2/runs/refine/last.pt" --out models/refine.onnx --data-seed 4,14
-$py scripts/export_onnx.py --checkpoint "$work/runs/nocs_mix/last.pt" --out models/nocs.onnx --data-seed 2,12
+$py scripts/export_onnx.py --checkpoint "$work/t12/runs/nocs_ft/last.pt" --out models/nocs.onnx --data-seed 2,4,12,14
 $py scripts/export_onnx.py --checkpoint "$work/runs/detector_ft2/last.pt" --out models/detector.onnx --data-seed $train_seed
 $py scripts/export_onnx.py --checkpoint "$work/runs/detector2_s3/last.pt" --out models/detector2/detector.onnx --data-seed 3,13
 $msos check-models "$work/synth_val" --split val --models models --json "$work/val_metrics.json"

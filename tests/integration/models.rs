@@ -35,6 +35,18 @@ fn inputs_of<'a>(crops: &'a [msos::pipeline::crop::Crop], detections: &[msos::io
     crops.iter().zip(detections).map(|(c, d)| CropInput { input: &c.input, category: d.category, focal_px, window_side_px: c.window.side_px }).collect()
 }
 
+/// The crops of the example's detections, cut at `size` px as the pipeline cuts them.
+fn example_crops(photo: &image::RgbImage, detections: &[msos::io::detections::DetectionInput], size: usize) -> Vec<msos::pipeline::crop::Crop> {
+    let (w, h) = (photo.width(), photo.height());
+    detections
+        .iter()
+        .map(|d| {
+            let [x_min, y_min, x_max, y_max] = d.bbox;
+            crop_detection(photo.as_raw(), &d.mask, w, h, &PixelBox { x_min, y_min, x_max, y_max }, &CropConfig::new(size)).unwrap()
+        })
+        .collect()
+}
+
 #[test]
 fn shipped_models_give_finite_outputs_of_the_contract_shapes_on_example_crops() {
     let runtime = runtime();
@@ -49,15 +61,7 @@ fn shipped_models_give_finite_outputs_of_the_contract_shapes_on_example_crops() 
     let (w, h) = (photo.width(), photo.height());
     let intrinsics = resolve_intrinsics(example("K.json").to_str().unwrap()).unwrap();
     let detections = read_detections_json(&example("detections.json"), w, h).unwrap();
-    let cut = |size: usize| -> Vec<_> {
-        detections
-            .iter()
-            .map(|d| {
-                let [x_min, y_min, x_max, y_max] = d.bbox;
-                crop_detection(photo.as_raw(), &d.mask, w, h, &PixelBox { x_min, y_min, x_max, y_max }, &CropConfig::new(size)).unwrap()
-            })
-            .collect()
-    };
+    let cut = |size: usize| example_crops(&photo, &detections, size);
     let crops = cut(msos.crop_size());
     let nocs_crops = cut(nocs.crop_size());
     let refine_crops = cut(refine.crop_size());
@@ -170,15 +174,7 @@ fn int8_copies_are_the_shipped_models_quantized_and_agree_with_them_on_example_c
     let intrinsics = resolve_intrinsics(example("K.json").to_str().unwrap()).unwrap();
     let detections = read_detections_json(&example("detections.json"), w, h).unwrap();
     let focal = focal_px(&intrinsics);
-    let cut = |size: usize| -> Vec<_> {
-        detections
-            .iter()
-            .map(|d| {
-                let [x_min, y_min, x_max, y_max] = d.bbox;
-                crop_detection(photo.as_raw(), &d.mask, w, h, &PixelBox { x_min, y_min, x_max, y_max }, &CropConfig::new(size)).unwrap()
-            })
-            .collect()
-    };
+    let cut = |size: usize| example_crops(&photo, &detections, size);
 
     let (msos_f, msos_q) = (MsosModel::load(runtime, &float_dir.join("msos.onnx")).unwrap(), MsosModel::load(runtime, &int8_dir.join("msos.onnx")).unwrap());
     let crops = cut(msos_f.crop_size());

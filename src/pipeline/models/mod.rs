@@ -81,7 +81,12 @@ impl std::fmt::Debug for OnnxModel {
 impl OnnxModel {
     /// Loads `path` in the runtime's environment and checks it against `contract`.
     pub fn load(runtime: &Runtime, path: &Path, contract: &ModelContract) -> Result<Self, PipelineError> {
-        let session = open_session(runtime, path)?;
+        Self::load_with(runtime, path, contract, SessionThreads::Shared)
+    }
+
+    /// [`OnnxModel::load`] with one session whose operators run where `threads` says.
+    fn load_with(runtime: &Runtime, path: &Path, contract: &ModelContract, threads: SessionThreads) -> Result<Self, PipelineError> {
+        let session = open_session_with(runtime, path, threads)?;
         let metadata = read_metadata(&session, path)?;
         check_contract(&session, &metadata, contract).map_err(|problem| PipelineError::Contract {
             path: path.to_path_buf(),
@@ -120,17 +125,11 @@ impl OnnxModel {
     /// hand-offs than they gain, while another object's run waits for the same threads.
     pub fn load_sessions(runtime: &Runtime, path: &Path, contract: &ModelContract, count: usize) -> Result<Self, PipelineError> {
         let threads = if count > 1 { SessionThreads::Caller } else { SessionThreads::Shared };
-        let session = open_session_with(runtime, path, threads)?;
-        let metadata = read_metadata(&session, path)?;
-        check_contract(&session, &metadata, contract).map_err(|problem| PipelineError::Contract {
-            path: path.to_path_buf(),
-            problem,
-        })?;
-        let mut sessions = vec![Mutex::new(session)];
+        let mut model = Self::load_with(runtime, path, contract, threads)?;
         for _ in 1..count {
-            sessions.push(Mutex::new(open_session_with(runtime, path, threads)?));
+            model.sessions.push(Mutex::new(open_session_with(runtime, path, threads)?));
         }
-        Ok(Self { sessions, path: path.to_path_buf(), metadata, contract: *contract })
+        Ok(model)
     }
 
     pub fn path(&self) -> &Path {

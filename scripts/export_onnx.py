@@ -170,6 +170,9 @@ def main() -> None:
         "msos.data_frames": str(meta.get("frames", "")),
         "msos.commit": git_commit(),
     }
+    if meta.get("init"):
+        # A fine-tune: the weights it started from (a checkpoint, or an ONNX export, train.py --init).
+        props["msos.init"] = str(meta["init"])
     if name == "refine":
         props["msos.refine_stages"] = str(net.stages)
         props["msos.refine_hidden"] = str(meta.get("hidden", 64))

@@ -12,13 +12,18 @@ Usage:
     .venv/bin/python scripts/train.py --model detector2 --data DATA/detector2 --out runs/detector2 --epochs 8 --batch 16 \
         --lr 1e-3 --negatives work/photos
 
-Every epoch writes `OUT/last.pt` (model, optimiser, step, RNG states) and appends losses to
-`OUT/log.jsonl`; rerunning the same command resumes from `last.pt`. With 2 cores, train one model
+Every epoch, and every `--checkpoint-minutes` inside one, writes `OUT/last.pt` (model, optimiser,
+schedule, the epoch's sample order and step, RNG states); epochs append their losses to
+`OUT/log.jsonl`. Rerunning the same command resumes from `last.pt` exactly where it stopped
+(`--max-minutes` stops a run cleanly). The shards are memory-mapped, not read into memory, so a
+set larger than RAM trains from the page cache. `--init` starts from a checkpoint, or from a
+shipped ONNX export (`onnx_import.py`) when the checkpoint is gone. With 2 cores, train one model
 at a time with nothing else running (another busy process collapses throughput, docs/architecture.md §6).
 """
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import math
 import pathlib
@@ -43,15 +48,75 @@ REFINE_WEIGHTS = {"chamfer": 1.0, "normal": 0.1, "edge": 0.2}
 REFINE_SAMPLES = 512
 
 
-def load_shards(folder: pathlib.Path, prefix: str) -> tuple[dict[str, np.ndarray], dict]:
-    """Concatenates every `<prefix>_*.safetensors` shard of a folder; returns tensors and the
-    shared metadata (`meta.json`, written by `msos crops`)."""
+SAFETENSORS_DTYPES = {"F64": np.float64, "F32": np.float32, "F16": np.float16, "I64": np.int64, "I32": np.int32,
+                      "I16": np.int16, "I8": np.int8, "U64": np.uint64, "U32": np.uint32, "U16": np.uint16,
+                      "U8": np.uint8, "BOOL": np.bool_}
+
+
+def mmap_safetensors(path: pathlib.Path) -> dict[str, np.ndarray]:
+    """A safetensors file's tensors as read-only memory maps (the format: a little-endian u64
+    header length, a JSON header of dtype, shape and byte range per tensor, then the data)."""
+    with path.open("rb") as f:
+        header_len = int.from_bytes(f.read(8), "little")
+        header = json.loads(f.read(header_len))
+    out = {}
+    for name, info in header.items():
+        if name == "__metadata__":
+            continue
+        if info["dtype"] not in SAFETENSORS_DTYPES:
+            raise SystemExit(f"{path}: tensor {name} has dtype {info['dtype']}, which train.py does not read")
+        start, end = info["data_offsets"]
+        shape = tuple(info["shape"])
+        if end == start:
+            out[name] = np.zeros(shape, SAFETENSORS_DTYPES[info["dtype"]])
+            continue
+        out[name] = np.memmap(path, dtype=SAFETENSORS_DTYPES[info["dtype"]], mode="r", offset=8 + header_len + start,
+                              shape=shape)
+    return out
+
+
+class StackedRows:
+    """The rows of several arrays of one trailing shape, indexed as one array (`rows[idx]` for an
+    index array) without concatenating them: the shards stay memory-mapped, so a training set
+    larger than RAM streams from the page cache."""
+
+    def __init__(self, parts: list[np.ndarray]):
+        self.parts = parts
+        self.starts = np.cumsum([0] + [len(p) for p in parts])
+        self.shape = (int(self.starts[-1]), *parts[0].shape[1:])
+        self.dtype = parts[0].dtype
+
+    def __len__(self) -> int:
+        return self.shape[0]
+
+    def __getitem__(self, idx) -> np.ndarray:
+        idx = np.asarray(idx, dtype=np.int64)
+        if idx.ndim != 1 or (len(idx) and (idx.min() < 0 or idx.max() >= len(self))):
+            raise IndexError(f"rows {idx} out of 0..{len(self)}")
+        part = np.searchsorted(self.starts, idx, side="right") - 1
+        out = np.empty((len(idx), *self.shape[1:]), self.dtype)
+        for p in np.unique(part):
+            sel = part == p
+            out[sel] = self.parts[p][idx[sel] - self.starts[p]]
+        return out
+
+
+def load_shards(folder: pathlib.Path, prefix: str) -> tuple[dict[str, StackedRows], dict]:
+    """Every `<prefix>_*.safetensors` shard of a folder as one set of rows per tensor (memory
+    mapped, `StackedRows`), and the shared metadata (`meta.json`, written by `msos crops`)."""
     files = sorted(folder.glob(f"{prefix}_*.safetensors"))
     if not files:
         raise SystemExit(f"no {prefix}_*.safetensors in {folder}")
-    parts = [load_file(str(f)) for f in files]
-    keys = parts[0].keys()
-    data = {k: np.concatenate([p[k] for p in parts]) for k in keys if not k.startswith("cube_")}
+    parts = [mmap_safetensors(f) for f in files]
+    keys = [k for k in parts[0] if not k.startswith("cube_")]
+    for f, p in zip(files, parts):
+        missing = [k for k in keys if k not in p]
+        if missing:
+            raise SystemExit(f"{f}: no tensor {missing[0]} (the folder's shards come from different `msos crops` versions)")
+        for k in keys:
+            if p[k].shape[1:] != parts[0][k].shape[1:]:
+                raise SystemExit(f"{f}: {k} has rows of shape {p[k].shape[1:]}, {files[0]} {parts[0][k].shape[1:]}")
+    data = {k: StackedRows([p[k] for p in parts]) for k in keys}
     meta = json.loads((folder / "meta.json").read_text())
     return data, meta
 
@@ -112,16 +177,26 @@ def msos_loss(model, batch):
 
 
 def msos2_loss(model, batch):
-    """msos/2: the msos/1 terms, the radius as r_crop, and the NOCS term on the shared encoder."""
-    voxels, log_z, log_r, nocs = model.forward_raw(batch["input"])
+    """msos/2: the msos/1 terms, the radius as r_crop, and the NOCS term on the shared encoder
+    (weighted `model.nocs_weight`; at 0 the NOCS decoder, which the export leaves out, is not run:
+    on 2 CPU cores a step then takes a fifth of the time)."""
+    if model.nocs_weight == 0:
+        _mid, top = model.encoder(batch["input"])
+        voxels, log_z, log_r = model.heads(top)
+        nocs = None
+    else:
+        voxels, log_z, log_r, nocs = model.forward_raw(batch["input"])
     l_vox = F.binary_cross_entropy_with_logits(voxels, batch["voxels"].float())
     l_z = F.smooth_l1_loss(log_z, torch.log(batch["z_noce"] / nets.Z_NOCE_REF), beta=0.05)
     r_crop = nets.r_crop_from_r_norm(batch["r_norm"], batch["tau"], batch["focal_px"], model.crop_size)
     l_r = F.smooth_l1_loss(log_r, torch.log(r_crop / nets.R_CROP_REF), beta=0.05)
+    if nocs is None:
+        total = LOSS_WEIGHTS["voxel"] * l_vox + LOSS_WEIGHTS["z"] * l_z + LOSS_WEIGHTS["r"] * l_r
+        return total, {"voxel": l_vox.item(), "z": l_z.item(), "r": l_r.item()}
     l_nocs = nocs_loss(nocs, batch["nocs"].float() / 255.0, batch["nocs_valid"].float(), batch["class_id"],
                        symmetric_instances(batch))
     total = (LOSS_WEIGHTS["voxel"] * l_vox + LOSS_WEIGHTS["z"] * l_z + LOSS_WEIGHTS["r"] * l_r
-             + LOSS_WEIGHTS["nocs"] * l_nocs)
+             + model.nocs_weight * l_nocs)
     return total, {"voxel": l_vox.item(), "z": l_z.item(), "r": l_r.item(), "nocs": l_nocs.item()}
 
 
@@ -287,10 +362,16 @@ def make_refine(meta):
     return net
 
 
+def make_msos2(meta):
+    net = nets.MsosNetV2(meta["crop_size"], meta["voxel_size"])
+    net.nocs_weight = meta.get("nocs_weight", LOSS_WEIGHTS["nocs"])
+    return net
+
+
 MODELS = {
     "msos": ("crops", lambda meta: nets.MsosNet(meta["crop_size"], meta["voxel_size"]), msos_loss,
              ["input", "voxels", "z_noce", "r_norm"]),
-    "msos2": ("crops", lambda meta: nets.MsosNetV2(meta["crop_size"], meta["voxel_size"]), msos2_loss,
+    "msos2": ("crops", lambda meta: make_msos2(meta), msos2_loss,
               ["input", "voxels", "z_noce", "r_norm", "tau", "focal_px", "nocs", "nocs_valid", "class_id"]),
     "nocs": ("crops", lambda meta: nets.NocsNet(bins=meta.get("nocs_bins", 0)), nocs_step_loss, ["input", "nocs", "nocs_valid", "class_id"]),
     "detector": ("detector", lambda meta: nets.DetectorNet(), detector_loss, ["image", "labels", "boundary"]),
@@ -318,6 +399,21 @@ def to_batch(data: dict[str, np.ndarray], keys: list[str], idx: np.ndarray) -> d
     return batch
 
 
+def init_from_onnx(model, model_name: str, path: pathlib.Path, make_batch, n: int) -> dict:
+    """`--init MODEL.onnx`: the export's weights loaded into `model` (onnx_import.py), calibrated
+    and checked on 64 training rows (seed 0); returns the check's figures for the checkpoint."""
+    import export_onnx  # noqa: E402  (needs onnx, like the import itself)
+    import onnx_import  # noqa: E402
+    if model_name in ("msos", "msos2"):
+        wrapper = export_onnx.MsosExport(model)
+    elif model_name == "nocs":
+        wrapper = model
+    else:
+        raise SystemExit(f"--init {path}: importing an ONNX export is implemented for msos, msos2 and nocs, not {model_name}")
+    rows = np.sort(np.random.default_rng(0).permutation(n)[:64])
+    return onnx_import.import_onnx_weights(model, wrapper, path, make_batch(rows)["input"])
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--model", choices=sorted(MODELS), required=True)
@@ -337,13 +433,20 @@ def main() -> None:
     ap.add_argument("--laplacian-weight", type=float, default=0.0, help="refine: weight of the uniform-Laplacian smoothness term (0 = none)")
     ap.add_argument("--nocs-bins", type=int, default=0,
                     help="nocs: classify each coordinate into this many bins (the NOCS paper: 32); 0 = regress it")
+    ap.add_argument("--nocs-weight", type=float, default=LOSS_WEIGHTS["nocs"],
+                    help="msos2: weight of the NOCS term on the shared encoder; 0 leaves the NOCS decoder out of "
+                         "training (the export has none), about 4.5x faster on 2 CPU cores")
     ap.add_argument("--mug-handle-symmetry", action="store_true",
                     help="nocs, msos2: a mug whose handle is hidden (the shards' handle_visible) counts as symmetric in the NOCS loss")
     ap.add_argument("--object-class-weight", type=float, default=2.0,
                     help="detector2: weight of the cross-entropy averaged over object cells alone (0 = over all cells only)")
     ap.add_argument("--stop-epoch", type=int, default=0,
                     help="stop (resumably) after this epoch of the --epochs schedule; 0 = run it all")
-    ap.add_argument("--init", type=pathlib.Path, help="start from this checkpoint's weights (fine-tuning: new optimiser and schedule)")
+    ap.add_argument("--init", type=pathlib.Path,
+                    help="start from these weights (fine-tuning: new optimiser and schedule): a train.py checkpoint, or "
+                         "a shipped ONNX export of the same network (onnx_import.py; msos, msos2, nocs)")
+    ap.add_argument("--checkpoint-minutes", type=float, default=10.0,
+                    help="also save a resumable checkpoint inside an epoch every this many minutes (0 = at epoch ends only)")
     args = ap.parse_args()
 
     torch.set_num_threads(args.threads)
@@ -367,6 +470,10 @@ def main() -> None:
         n = len(data[keys[0]])
         if args.model == "nocs":
             meta = {**meta, "nocs_bins": args.nocs_bins}
+        if args.model == "msos2":
+            meta = {**meta, "nocs_weight": args.nocs_weight}
+            if args.nocs_weight == 0:
+                keys = [k for k in keys if k not in ("nocs", "nocs_valid", "class_id")]
         if args.mug_handle_symmetry:
             if "handle_visible" not in data or "class_id" not in keys:
                 raise SystemExit(f"--mug-handle-symmetry: {args.data} has no handle_visible (shards from msos crops "
@@ -386,29 +493,53 @@ def main() -> None:
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=args.lr, total_steps=total_steps, pct_start=0.1)
     args.out.mkdir(parents=True, exist_ok=True)
     ckpt_path = args.out / "last.pt"
-    epoch = 0
+    epoch, start_step, resume_order, resume_sums = 0, 0, None, None
     if args.init and not ckpt_path.exists():
-        model.load_state_dict(torch.load(args.init, weights_only=False, map_location=args.device)["model"])
-        print(f"initialised from {args.init}")
+        if args.init.suffix == ".onnx":
+            digest = hashlib.sha256(args.init.read_bytes()).hexdigest()[:16]
+            meta = {**meta, "init": f"{args.init} (sha256 {digest})",
+                    "init_check": init_from_onnx(model, args.model, args.init, make_batch, n)}
+            print(f"initialised from {args.init}: {json.dumps(meta['init_check'])}")
+        else:
+            model.load_state_dict(torch.load(args.init, weights_only=False, map_location=args.device)["model"])
+            meta = {**meta, "init": str(args.init)}
+            print(f"initialised from {args.init}")
     if ckpt_path.exists():
         ckpt = torch.load(ckpt_path, weights_only=False, map_location=args.device)
         model.load_state_dict(ckpt["model"])
         opt.load_state_dict(ckpt["optimizer"])
         sched.load_state_dict(ckpt["scheduler"])
         epoch = ckpt["epoch"]
+        meta = ckpt.get("meta", meta)
+        if ckpt.get("step_in_epoch"):
+            start_step, resume_order, resume_sums = ckpt["step_in_epoch"], ckpt["order"], ckpt["sums"]
         random.setstate(ckpt["py_rng"])
         np.random.set_state(ckpt["np_rng"])
         torch.set_rng_state(ckpt["torch_rng"].cpu())
-        print(f"resumed {args.model} at epoch {epoch}")
+        print(f"resumed {args.model} at epoch {epoch}" + (f", step {start_step}" if start_step else ""))
     print(f"{args.model}: {n} samples, {nets.count_parameters(model)} parameters, {steps_per_epoch} steps/epoch")
     started = time.time()
     log = (args.out / "log.jsonl").open("a")
+
+    def save(step_in_epoch: int, order, sums) -> None:
+        """Everything a rerun of the same command needs to go on exactly from here."""
+        state = {"model": model.state_dict(), "optimizer": opt.state_dict(), "scheduler": sched.state_dict(),
+                 "epoch": epoch, "step_in_epoch": step_in_epoch, "order": order, "sums": sums,
+                 "py_rng": random.getstate(), "np_rng": np.random.get_state(), "torch_rng": torch.get_rng_state(),
+                 "meta": meta, "seed": args.seed, "model_name": args.model}
+        torch.save(state, ckpt_path.with_suffix(".tmp"))
+        ckpt_path.with_suffix(".tmp").replace(ckpt_path)
+
+    out_of_time = lambda: args.max_minutes and (time.time() - started) / 60 > args.max_minutes  # noqa: E731
     while epoch < args.epochs:
         model.train()
-        order = np.random.permutation(n)
-        sums: dict[str, float] = {}
-        t0 = time.time()
-        for step in range(steps_per_epoch):
+        if resume_order is not None:
+            order, sums, first = resume_order, resume_sums, start_step
+            resume_order = None
+        else:
+            order, sums, first = np.random.permutation(n), {}, 0
+        t0, saved_at = time.time(), time.time()
+        for step in range(first, steps_per_epoch):
             idx = np.sort(order[step * args.batch:(step + 1) * args.batch])
             batch = to_device(make_batch(idx), args.device)
             loss, parts = loss_fn(model, batch)
@@ -419,26 +550,30 @@ def main() -> None:
             for k, v in {"loss": loss.item(), **parts}.items():
                 sums[k] = sums.get(k, 0.0) + v
             if (step + 1) % 50 == 0:
-                rate = (step + 1) * args.batch / (time.time() - t0)
+                rate = (step + 1 - first) * args.batch / (time.time() - t0)
                 print(f"  epoch {epoch + 1} step {step + 1}/{steps_per_epoch} loss {sums['loss'] / (step + 1):.4f} ({rate:.0f} samples/s)", flush=True)
+            if step + 1 < steps_per_epoch:
+                if out_of_time():
+                    save(step + 1, order, sums)
+                    print(f"stopping after {args.max_minutes} min, in epoch {epoch + 1} at step {step + 1}; "
+                          "rerun the same command to resume")
+                    return
+                if args.checkpoint_minutes and (time.time() - saved_at) / 60 > args.checkpoint_minutes:
+                    save(step + 1, order, sums)
+                    saved_at = time.time()
         epoch += 1
-        rate = steps_per_epoch * args.batch / (time.time() - t0)
+        rate = (steps_per_epoch - first) * args.batch / (time.time() - t0)
         record = {"epoch": epoch, "samples_per_s": round(rate, 1), **{k: v / steps_per_epoch for k, v in sums.items()}}
         log.write(json.dumps(record) + "\n")
         log.flush()
         print(json.dumps(record), flush=True)
-        torch.save({"model": model.state_dict(), "optimizer": opt.state_dict(), "scheduler": sched.state_dict(),
-                    "epoch": epoch, "py_rng": random.getstate(), "np_rng": np.random.get_state(),
-                    "torch_rng": torch.get_rng_state(), "meta": meta, "seed": args.seed,
-                    "model_name": args.model}, ckpt_path.with_suffix(".tmp"))
-        ckpt_path.with_suffix(".tmp").replace(ckpt_path)
+        save(0, None, None)
         if args.stop_epoch and epoch >= args.stop_epoch:
             print(f"stopping after epoch {epoch} of {args.epochs} (--stop-epoch); rerun without it to go on")
             break
-        if args.max_minutes and (time.time() - started) / 60 > args.max_minutes:
+        if out_of_time() and epoch < args.epochs:
             print(f"stopping after {args.max_minutes} min; rerun the same command to resume")
             break
-
 
 if __name__ == "__main__":
     main()

@@ -129,6 +129,24 @@ cp "$work/t12/crops_v2/meta.json" "$work/t12/mix4/meta.json"
 $py scripts/train.py --model nocs --data "$work/t12/mix4" --out "$work/t12/runs/nocs_ft" --epochs 6 --lr 1e-3 --threads 2 --seed 0 \
   --init "$work/nocs_ab/bins0/last.pt"
 
+# The shipped msos model (2026-12-21): the msos/2 export above fine-tuned from the ONNX file itself
+# (its checkpoint was lost; train.py --init reads an export, scripts/onnx_import.py) on the four
+# sets at 128 px, the MSOS terms only (--nocs-weight 0: no NOCS decoder, 4.5x faster); 80 min.
+for set in v1 v2; do
+  $msos crops "$work/r2/$set" --split train --out "$work/nocs_ab/crops128_$set" --size 128 --detector none
+done
+mkdir -p "$work/m3/mix"
+for pair in m2/crops_v1:s2v1 m2/crops_v2:s12v2 nocs_ab/crops128_v1:s4v1 nocs_ab/crops128_v2:s14v2; do
+  for f in "$work/${pair%%:*}"/crops_*.safetensors; do
+    ln -sf "$(realpath "$f")" "$work/m3/mix/crops_${pair##*:}_$(basename "$f" | sed 's/^crops_//')"
+  done
+done
+cp "$work/m2/crops_v2/meta.json" "$work/m3/mix/meta.json"
+cp models/msos.onnx "$work/m3/msos_start.onnx"
+$py scripts/train.py --model msos2 --data "$work/m3/mix" --out "$work/m3/runs/msos2_ft" --epochs 6 --lr 1e-3 --threads 2 --seed 0 \
+  --init "$work/m3/msos_start.onnx" --nocs-weight 0
+$py scripts/export_onnx.py --checkpoint "$work/m3/runs/msos2_ft/last.pt" --out models/msos.onnx --data-seed 2,4,12,14
+
 $py scripts/export_onnx.py --checkpoint "$work/r2/runs/refine/last.pt" --out models/refine.onnx --data-seed 4,14
 $py scripts/export_onnx.py --checkpoint "$work/t12/runs/nocs_ft/last.pt" --out models/nocs.onnx --data-seed 2,4,12,14
 $py scripts/export_onnx.py --checkpoint "$work/runs/detector_ft2/last.pt" --out models/detector.onnx --data-seed $train_seed

@@ -16,7 +16,7 @@ py=.venv/bin/python
 msos=${MSOS:-target/release/msos}
 [[ -x $py ]] || { echo "no .venv (the training venv): see scripts/train.py" >&2; exit 1; }
 [[ -x $msos ]] || { echo "no $msos: cargo build --release" >&2; exit 1; }
-$py -m unittest scripts/tests/test_nocs_bins.py scripts/tests/test_quantize.py
+$py -m unittest scripts/tests/test_nocs_bins.py scripts/tests/test_quantize.py scripts/tests/test_training_io.py
 w=$(mktemp -d)
 trap 'rm -rf "$w"' EXIT
 $msos synth --out "$w/synth" --split train --scenes 2 --frames-per-scene 2 --seed 41 >/dev/null

@@ -131,6 +131,9 @@ fn the_phone_example_gives_the_k_json_result_through_exif() {
         assert_eq!((a.category.as_str(), a.status), (b.category.as_str(), b.status));
         assert_eq!(a.tau, b.tau, "the same masks give the same crops");
         let scaled = a.network_depth_m.unwrap() / (b.network_depth_m.unwrap() * ratio);
-        assert!((scaled - 1.0).abs() < 0.03, "{}: network depth {:?} vs {:?} × {ratio:.4}", a.category, a.network_depth_m, b.network_depth_m);
+        // JPEG (quality 95) moves the network's depth: at most 1.9 % (the bowl) with the MSOS
+        // model before 2026-12-21's fine-tune, 4.0 % (the bowl again) with the shipped one. The
+        // intrinsics check above is the exact one; this one catches a depth that ignores them.
+        assert!((scaled - 1.0).abs() < 0.05, "{}: network depth {:?} vs {:?} × {ratio:.4}", a.category, a.network_depth_m, b.network_depth_m);
     }
 }

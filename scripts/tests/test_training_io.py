@@ -1,0 +1,167 @@
+"""train.py's data and checkpoint plumbing (issue 12 item 3): memory-mapped shards, mid-epoch
+resumption, and `--init` from a shipped ONNX export, each with a known answer.
+
+Needs the training venv (torch, onnx), so it is not part of scripts/test.sh (CI installs no torch);
+scripts/tests/release_layouts_e2e.sh runs it:
+
+    .venv/bin/python -m unittest scripts/tests/test_training_io.py
+"""
+from __future__ import annotations
+
+import json
+import pathlib
+import subprocess
+import sys
+import tempfile
+import unittest
+
+import numpy as np
+import torch
+from safetensors.numpy import save_file
+
+SCRIPTS = pathlib.Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(SCRIPTS))
+import msos_nets as nets  # noqa: E402
+import train  # noqa: E402
+
+CROP = 32  # the smallest crop the encoder's stride of 16 allows with a 2x2 top
+
+
+def write_crop_shards(folder: pathlib.Path, rows: list[int], seed: int = 0) -> dict[str, np.ndarray]:
+    """Shards of random msos-style crops (`rows` per shard) and a meta.json; returns the rows
+    concatenated, as the old loader would have."""
+    rng = np.random.default_rng(seed)
+    folder.mkdir(parents=True, exist_ok=True)
+    parts = []
+    for i, n in enumerate(rows):
+        part = {
+            "input": rng.normal(size=(n, 4, CROP, CROP)).astype(np.float32),
+            "voxels": (rng.random((n, 32, 32, 32)) < 0.2).astype(np.uint8),
+            "z_noce": rng.uniform(0.002, 0.004, n).astype(np.float32),
+            "r_norm": rng.uniform(0.05, 0.15, n).astype(np.float32),
+            "tau": rng.uniform(0.5, 2.0, n).astype(np.float32),
+            "focal_px": rng.uniform(400, 1600, n).astype(np.float32),
+            "class_id": rng.integers(1, 7, n).astype(np.int64),
+        }
+        save_file(part, str(folder / f"crops_{i:04d}.safetensors"))
+        parts.append(part)
+    (folder / "meta.json").write_text(json.dumps({"crop_size": CROP, "voxel_size": 32, "data_seed": seed, "frames": sum(rows)}))
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
+class MemoryMappedShards(unittest.TestCase):
+    def test_rows_across_shards_equal_the_concatenation(self):
+        with tempfile.TemporaryDirectory() as tmp:
+            want = write_crop_shards(pathlib.Path(tmp), [5, 1, 7])
+            data, meta = train.load_shards(pathlib.Path(tmp), "crops")
+            self.assertEqual(meta["crop_size"], CROP)
+            self.assertEqual(sorted(data), sorted(want))
+            rng = np.random.default_rng(1)
+            for _ in range(20):
+                idx = np.sort(rng.choice(13, size=rng.integers(1, 13), replace=False))
+                for k in want:
+                    got = data[k][idx]
+                    self.assertEqual(got.dtype, want[k].dtype)
+                    np.testing.assert_array_equal(got, want[k][idx])
+            self.assertEqual(len(data["input"]), 13)
+            with self.assertRaises(IndexError):
+                data["z_noce"][np.array([13])]
+
+    def test_a_shard_with_another_crop_size_or_a_missing_tensor_is_refused(self):
+        with tempfile.TemporaryDirectory() as tmp:
+            folder = pathlib.Path(tmp)
+            write_crop_shards(folder, [3])
+            save_file({"input": np.zeros((2, 4, 16, 16), np.float32), "voxels": np.zeros((2, 32, 32, 32), np.uint8),
+                       "z_noce": np.zeros(2, np.float32), "r_norm": np.zeros(2, np.float32), "tau": np.zeros(2, np.float32),
+                       "focal_px": np.zeros(2, np.float32), "class_id": np.zeros(2, np.int64)},
+                      str(folder / "crops_0001.safetensors"))
+            with self.assertRaisesRegex(SystemExit, "crops_0001.safetensors: input has rows of shape"):
+                train.load_shards(folder, "crops")
+            save_file({"input": np.zeros((2, 4, CROP, CROP), np.float32)}, str(folder / "crops_0001.safetensors"))
+            with self.assertRaisesRegex(SystemExit, "crops_0001.safetensors: no tensor"):
+                train.load_shards(folder, "crops")
+
+
+def run_train(*args: str) -> str:
+    out = subprocess.run([sys.executable, str(SCRIPTS / "train.py"), *args], capture_output=True, text=True)
+    if out.returncode != 0:
+        raise AssertionError(f"train.py {' '.join(args)} failed:\n{out.stdout}\n{out.stderr}")
+    return out.stdout
+
+
+class MidEpochResumption(unittest.TestCase):
+    def test_a_run_stopped_after_every_step_ends_bit_identical_to_one_run(self):
+        with tempfile.TemporaryDirectory() as tmp:
+            tmp = pathlib.Path(tmp)
+            write_crop_shards(tmp / "data", [10, 6])
+            common = ["--model", "msos", "--data", str(tmp / "data"), "--epochs", "2", "--batch", "4",
+                      "--lr", "1e-3", "--threads", "1", "--seed", "3"]
+            run_train(*common, "--out", str(tmp / "whole"))
+            # --max-minutes 1e-9: every run stops (resumably) after its first step.
+            stops = 0
+            while True:
+                log = run_train(*common, "--out", str(tmp / "pieces"), "--max-minutes", "1e-9")
+                if "rerun the same command" not in log:
+                    break
+                stops += 1
+                ckpt = torch.load(tmp / "pieces" / "last.pt", weights_only=False)
+                if ckpt["epoch"] >= 2:
+                    break
+                self.assertLess(stops, 20)
+            self.assertGreaterEqual(stops, 6)  # 2 epochs x 4 steps, stopped inside each epoch too
+            whole = torch.load(tmp / "whole" / "last.pt", weights_only=False)
+            pieces = torch.load(tmp / "pieces" / "last.pt", weights_only=False)
+            self.assertEqual(whole["epoch"], pieces["epoch"])
+            for k, v in whole["model"].items():
+                self.assertTrue(torch.equal(v, pieces["model"][k]), k)
+            logs = [(tmp / d / "log.jsonl").read_text().splitlines() for d in ("whole", "pieces")]
+            strip = lambda line: {k: v for k, v in json.loads(line).items() if k != "samples_per_s"}  # noqa: E731
+            self.assertEqual([strip(x) for x in logs[0]], [strip(x) for x in logs[1]])
+
+
+class InitFromOnnx(unittest.TestCase):
+    def test_a_folded_export_imports_to_the_same_function_and_a_wrong_one_is_refused(self):
+        with tempfile.TemporaryDirectory() as tmp:
+            tmp = pathlib.Path(tmp)
+            torch.manual_seed(5)
+            net = nets.MsosNetV2(CROP, 32)
+            # Batch statistics and affine maps far from a fresh network's, so a lost fold shows.
+            for m in net.modules():
+                if isinstance(m, (torch.nn.BatchNorm2d, torch.nn.BatchNorm3d)):
+                    m.running_mean.uniform_(-0.5, 0.5)
+                    m.running_var.uniform_(0.2, 3.0)
+                    m.weight.data.uniform_(0.5, 1.5)
+                    m.bias.data.uniform_(-0.3, 0.3)
+            meta = {"crop_size": CROP, "voxel_size": 32, "data_seed": 0}
+            torch.save({"model": net.state_dict(), "meta": meta, "model_name": "msos2", "seed": 0, "epoch": 1}, tmp / "ckpt.pt")
+            onnx_path = tmp / "msos.onnx"
+            subprocess.run([sys.executable, str(SCRIPTS / "export_onnx.py"), "--checkpoint", str(tmp / "ckpt.pt"),
+                            "--out", str(onnx_path)], check=True, capture_output=True)
+
+            torch.manual_seed(6)
+            fresh = nets.MsosNetV2(CROP, 32)
+            rows = {"input": torch.randn(64, 4, CROP, CROP)}
+            check = train.init_from_onnx(fresh, "msos2", onnx_path, lambda idx: {"input": rows["input"][idx]}, 64)
+            # 20 encoder convolutions, the voxel head's reduce and the depth head's first layer.
+            self.assertEqual(check["folded_pairs"], 22)
+            x = torch.randn(8, 4, CROP, CROP)
+            net.eval()
+            fresh.eval()
+            with torch.no_grad():
+                want, got = net(x)[:3], fresh(x)[:3]
+            for w, g in zip(want, got):
+                self.assertLess(float((w - g).abs().max() / w.abs().max()), 1e-4)
+
+            # A NOCS network's export does not line up with msos/2's convolutions.
+            nocs = nets.NocsNet()
+            torch.save({"model": nocs.state_dict(), "meta": {"crop_size": CROP}, "model_name": "nocs", "seed": 0, "epoch": 1},
+                       tmp / "nocs.pt")
+            subprocess.run([sys.executable, str(SCRIPTS / "export_onnx.py"), "--checkpoint", str(tmp / "nocs.pt"),
+                            "--out", str(tmp / "nocs.onnx")], check=True, capture_output=True)
+            with self.assertRaises(SystemExit):
+                train.init_from_onnx(nets.MsosNetV2(CROP, 32), "msos2", tmp / "nocs.onnx",
+                                     lambda idx: {"input": rows["input"][idx]}, 64)
+
+
+if __name__ == "__main__":
+    unittest.main()

@@ -21,19 +21,24 @@ bash scripts/setup.sh
 cargo build --release --locked
 msos=target/release/msos
 
-# mix_shards PREFIX OUT DIR_v1 DIR_v2: one folder of both sets' PREFIX_*.safetensors shards
-# (symlinks, renamed PREFIX_v1_* and PREFIX_v2_*) for one training run, with the v2 set's meta.json.
-mix_shards() {
-  local prefix=$1 out=$2
+# mix_sets PREFIX OUT DIR:TAG...: one folder of several sets' PREFIX_*.safetensors shards
+# (symlinks, renamed PREFIX_TAG_*) for one training run, with the last set's meta.json.
+mix_sets() {
+  local prefix=$1 out=$2 pair
+  shift 2
   mkdir -p "$out"
-  for dir in "$3" "$4"; do
-    local set=v1
-    [[ $dir == "$4" ]] && set=v2
-    for f in "$dir/${prefix}"_*.safetensors; do
-      ln -sf "$(realpath "$f")" "$out/${prefix}_${set}_$(basename "$f" | sed "s/^${prefix}_//")"
+  for pair in "$@"; do
+    for f in "${pair%:*}/${prefix}"_*.safetensors; do
+      ln -sf "$(realpath "$f")" "$out/${prefix}_${pair##*:}_$(basename "$f" | sed "s/^${prefix}_//")"
     done
   done
-  cp "$4/meta.json" "$out/meta.json"
+  cp "${pair%:*}/meta.json" "$out/meta.json"
+}
+
+# mix_shards PREFIX OUT DIR_v1 DIR_v2: the two sets as PREFIX_v1_* and PREFIX_v2_*, with the v2
+# set's meta.json.
+mix_shards() {
+  mix_sets "$1" "$2" "$3:v1" "$4:v2"
 }
 
 $msos synth --out "$work/synth_train" --split train --scenes "$scenes" --frames-per-scene "$frames" --seed $train_seed --style v1
@@ -119,13 +124,8 @@ for set in v1 v2; do
 done
 mix_shards crops "$work/nocs_ab/mix96" "$work/nocs_ab/crops_v1" "$work/nocs_ab/crops_v2"
 $py scripts/train.py --model nocs --data "$work/nocs_ab/mix96" --out "$work/nocs_ab/bins0" --epochs 6 --lr 2e-3 --threads 1 --seed 0
-mkdir -p "$work/t12/mix4"
-for pair in nocs_ab/crops_v1:r2v1 nocs_ab/crops_v2:r2v2 t12/crops_v1:t12v1 t12/crops_v2:t12v2; do
-  for f in "$work/${pair%%:*}"/crops_*.safetensors; do
-    ln -sf "$(realpath "$f")" "$work/t12/mix4/crops_${pair##*:}_$(basename "$f" | sed 's/^crops_//')"
-  done
-done
-cp "$work/t12/crops_v2/meta.json" "$work/t12/mix4/meta.json"
+mix_sets crops "$work/t12/mix4" "$work/nocs_ab/crops_v1:r2v1" "$work/nocs_ab/crops_v2:r2v2" \
+  "$work/t12/crops_v1:t12v1" "$work/t12/crops_v2:t12v2"
 $py scripts/train.py --model nocs --data "$work/t12/mix4" --out "$work/t12/runs/nocs_ft" --epochs 6 --lr 1e-3 --threads 2 --seed 0 \
   --init "$work/nocs_ab/bins0/last.pt"
 
@@ -135,13 +135,9 @@ $py scripts/train.py --model nocs --data "$work/t12/mix4" --out "$work/t12/runs/
 for set in v1 v2; do
   $msos crops "$work/r2/$set" --split train --out "$work/nocs_ab/crops128_$set" --size 128 --detector none
 done
-mkdir -p "$work/m3/mix"
-for pair in m2/crops_v1:s2v1 m2/crops_v2:s12v2 nocs_ab/crops128_v1:s4v1 nocs_ab/crops128_v2:s14v2; do
-  for f in "$work/${pair%%:*}"/crops_*.safetensors; do
-    ln -sf "$(realpath "$f")" "$work/m3/mix/crops_${pair##*:}_$(basename "$f" | sed 's/^crops_//')"
-  done
-done
-cp "$work/m2/crops_v2/meta.json" "$work/m3/mix/meta.json"
+# (m2/crops_v2 last: its meta.json, as the shipped run had)
+mix_sets crops "$work/m3/mix" "$work/nocs_ab/crops128_v1:s4v1" "$work/nocs_ab/crops128_v2:s14v2" \
+  "$work/m2/crops_v1:s2v1" "$work/m2/crops_v2:s12v2"
 cp models/msos.onnx "$work/m3/msos_start.onnx"
 $py scripts/train.py --model msos2 --data "$work/m3/mix" --out "$work/m3/runs/msos2_ft" --epochs 6 --lr 1e-3 --threads 2 --seed 0 \
   --init "$work/m3/msos_start.onnx" --nocs-weight 0

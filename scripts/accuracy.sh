@@ -63,9 +63,12 @@ for set in v1 v2; do
   run "${set}_rgb_detector2" $set --detections model --models "$det2_models"
   run "${set}_rgbod_gt" $set --detections gt --rgb-od
   run "${set}_rgb_gt_no_refine" $set --detections gt --no-refine
+  run "${set}_rgb_gt_mirror_tta" $set --detections gt --mirror-tta
+  run "${set}_rgbod_gt_mirror_tta" $set --detections gt --rgb-od --mirror-tta
 done
 if [[ -z ${ONLY:-} ]]; then
   $msos check-models "$work/v1_camera" --split val --models models --json "$out/check_models_v1_camera.json" >/dev/null
+  $msos check-models "$work/v1_camera" --split val --models models --mirror-tta --json "$out/check_models_v1_camera_mirror_tta.json" >/dev/null
   for d in default detector2; do
     models=models; [[ $d == detector2 ]] && models=$det2_models
     $msos check-models "$work/v2" --split val --models "$models" --detector-only --json "$out/check_detector_${d}_v2.json" \
@@ -79,7 +82,9 @@ out = pathlib.Path(sys.argv[1])
 cols = ["3D25", "3D50", "3D75", "5deg5cm", "10deg5cm", "10deg10cm", "10deg", "10cm"]
 rows = [("oracle (checks the plumbing)", "oracle"), ("RGB, GT masks", "rgb_gt"), ("RGB, default detector (detector/1)", "rgb_detector"),
         ("RGB, detector/2 (models/detector2/)", "rgb_detector2"),
-        ("RGB-OD, GT masks", "rgbod_gt"), ("RGB, GT masks, no mesh refinement", "rgb_gt_no_refine")]
+        ("RGB-OD, GT masks", "rgbod_gt"), ("RGB, GT masks, no mesh refinement", "rgb_gt_no_refine"),
+        ("RGB, GT masks, mirror test-time augmentation", "rgb_gt_mirror_tta"),
+        ("RGB-OD, GT masks, mirror test-time augmentation", "rgbod_gt_mirror_tta")]
 for s in ["v1", "v2"]:
     print(f"\nset {s}: mean AP over the six classes, %\n")
     print("| run | `msos batch …` | " + " | ".join(cols) + " |")
@@ -128,6 +133,10 @@ print(f"| detector recall at mask IoU 0.5 (all {c['gt_instances']} GT) | **{c['d
 print(f"| detector recall at mask IoU 0.5, GT ≥ 1000 px ({c['large_gt_instances']}) | {c['detector_recall_at_iou50_large']:.3f} | — |")
 print(f"| detector precision at mask IoU 0.5 ({c['detections']} detections) | {c['detector_precision_at_iou50']:.3f} | — |")
 print(f"| detector mean best mask IoU per GT | {c['detector_mean_best_mask_iou']:.3f} | — |")
+t = json.load(open(out / "check_models_v1_camera_mirror_tta.json"))
+print(f"\nwith --mirror-tta: Z median {t['depth_rel_error']['median']:.3f} (p90 {t['depth_rel_error']['p90']:.3f}), R {t['radius_rel_error']['median']:.3f}, "
+      f"lifted R {t['lifted_radius_rel_error']['median']:.3f}, voxel IoU {t['voxel_iou_mean']:.3f}, chamfer x1e3 {1e3 * t['chamfer_cubified_mean']:.3f} -> "
+      f"{1e3 * t['chamfer_refined_mean']:.3f}, normal consistency {t['normal_consistency_cubified_mean']:.3f} -> {t['normal_consistency_refined_mean']:.3f}")
 
 # The regression test's table: measured, and in brackets the floors the test derives from these
 # JSON files (measured − max(2, 10 %)) for the columns it checks.

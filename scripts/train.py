@@ -7,6 +7,8 @@ Usage:
     .venv/bin/python scripts/train.py --model msos     --data DATA/crops --out runs/msos     --epochs 12
     .venv/bin/python scripts/train.py --model nocs     --data DATA/crops --out runs/nocs     --epochs 12   [--nocs-bins 32]
     .venv/bin/python scripts/train.py --model msos2    --data DATA/crops --out runs/msos2    --epochs 8   (msos/2: shared encoder, MSOS + NOCS)
+    .venv/bin/python scripts/train.py --model msos2    --data DATA/crops --out runs/msos2_ft --epochs 3 --init models/msos.onnx \
+        --nocs-weight 0 --flip-augment 0.5   (fine-tune the MSOS terms, half the crops mirrored)
     .venv/bin/python scripts/train.py --model detector --data DATA/detector --out runs/detector --epochs 15
     .venv/bin/python scripts/train.py --model refine   --data DATA/crops --out runs/refine   --epochs 6 --batch 16
     .venv/bin/python scripts/train.py --model detector2 --data DATA/detector2 --out runs/detector2 --epochs 8 --batch 16 \
@@ -399,6 +401,24 @@ def to_batch(data: dict[str, np.ndarray], keys: list[str], idx: np.ndarray) -> d
     return batch
 
 
+def flip_augment(batch: dict[str, torch.Tensor], probability: float) -> dict[str, torch.Tensor]:
+    """msos, msos2 (MSOS terms only): each sample's crop mirrored left-right with `probability`
+    (torch's RNG), and its voxel target mirrored along x. This is an exact training sample, not an
+    approximation: the mirrored crop is the crop of the scene mirrored in the camera's x (the
+    window moves to the mirrored place, and the network does not see where the window is), whose
+    view-frame voxels (camera axes, index [z][y][x]) are the original's with x negated; Z, tau, f
+    and R, so z_noce and r_crop, are unchanged. (The NOCS target is not mirrored this way, so the
+    NOCS term refuses it: main.)"""
+    flip = torch.rand(batch["input"].shape[0]) < probability
+    if not flip.any():
+        return batch
+    out = dict(batch)
+    mirror = lambda t: torch.where(flip.view(-1, *([1] * (t.dim() - 1))), t.flip(-1), t)  # noqa: E731
+    out["input"] = mirror(batch["input"]).contiguous(memory_format=torch.channels_last)
+    out["voxels"] = mirror(batch["voxels"])
+    return out
+
+
 def init_from_onnx(model, model_name: str, path: pathlib.Path, make_batch, n: int) -> dict:
     """`--init MODEL.onnx`: the export's weights loaded into `model` (onnx_import.py), calibrated
     and checked on 64 training rows (seed 0); returns the check's figures for the checkpoint."""
@@ -445,6 +465,9 @@ def main() -> None:
     ap.add_argument("--init", type=pathlib.Path,
                     help="start from these weights (fine-tuning: new optimiser and schedule): a train.py checkpoint, or "
                          "a shipped ONNX export of the same network (onnx_import.py; msos, msos2, nocs)")
+    ap.add_argument("--flip-augment", type=float, default=0.0,
+                    help="msos, msos2 with --nocs-weight 0: mirror each crop left-right with this probability, its "
+                         "voxel target with it (an exact sample of the mirrored scene: flip_augment); 0 = never")
     ap.add_argument("--checkpoint-minutes", type=float, default=10.0,
                     help="also save a resumable checkpoint inside an epoch every this many minutes (0 = at epoch ends only)")
     args = ap.parse_args()
@@ -480,6 +503,11 @@ def main() -> None:
                                  f"since 2026-12-21 have it), or --model {args.model} has no NOCS loss")
             keys = [*keys, "handle_visible"]
         meta = {**meta, "mug_handle_symmetry": args.mug_handle_symmetry}
+        if args.flip_augment:
+            if args.model not in ("msos", "msos2") or (args.model == "msos2" and args.nocs_weight != 0):
+                raise SystemExit("--flip-augment: only for --model msos, or msos2 with --nocs-weight 0 (the NOCS "
+                                 "target of a mirrored crop is not the mirrored NOCS map)")
+            meta = {**meta, "flip_augment": args.flip_augment}
 
         def make_batch(idx):
             return to_batch(data, keys, idx)
@@ -541,7 +569,10 @@ def main() -> None:
         t0, saved_at = time.time(), time.time()
         for step in range(first, steps_per_epoch):
             idx = np.sort(order[step * args.batch:(step + 1) * args.batch])
-            batch = to_device(make_batch(idx), args.device)
+            batch = make_batch(idx)
+            if meta.get("flip_augment"):
+                batch = flip_augment(batch, meta["flip_augment"])
+            batch = to_device(batch, args.device)
             loss, parts = loss_fn(model, batch)
             opt.zero_grad(set_to_none=True)
             loss.backward()

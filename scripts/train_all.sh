@@ -94,20 +94,11 @@ $py scripts/train.py "${det2[@]}" --out "$work/runs/detector2" --epochs 8 --lr 2
 $py scripts/train.py "${det2[@]}" --out "$work/runs/detector2_s2" --epochs 4 --lr 7e-4 --init "$work/runs/detector2/last.pt"
 $py scripts/train.py "${det2[@]}" --out "$work/runs/detector2_s3" --epochs 4 --lr 4e-4 --init "$work/runs/detector2_s2/last.pt"
 
-# The graph-conv refinement, trained as Mesh R-CNN trains it: on the meshes cubified from the
-# shipped MSOS network's *predicted* voxels (`msos crops --coarse-from`; with the projection of its
-# predicted r_norm), on two sets no network was trained on (v2 seed 14, v1 seed 4), hidden width 32,
-# with a uniform-Laplacian smoothness term. 2 epochs, batch 16, lr 1e-3, 1 thread (~20 crops/s).
+# The refinement's two sets (v2 seed 14, v1 seed 4), which no network had been trained on when
+# the refinement first was; later the NOCS and MSOS fine-tunes below used them too.
 $msos synth --out "$work/r2/v2" --split train --scenes 1200 --frames-per-scene 2 --seed 14 \
   --photos "$work/photos" --focal-px 400:1600
 $msos synth --out "$work/r2/v1" --split train --scenes 800 --frames-per-scene 2 --seed 4 --style v1
-for set in v1 v2; do
-  $msos crops "$work/r2/$set" --split train --out "$work/r2/crops_$set" --size 96 --detector none --coarse-from models/msos.onnx
-done
-mix_shards crops "$work/r2/mix" "$work/r2/crops_v1" "$work/r2/crops_v2"
-mix_shards refine "$work/r2/mix" "$work/r2/crops_v1" "$work/r2/crops_v2"
-$py scripts/train.py --model refine --data "$work/r2/mix" --out "$work/r2/runs/refine" --epochs 2 --batch 16 --lr 1e-3 --threads 1 \
-  --seed 0 --hidden 32 --laplacian-weight 6
 
 # Not shipped (models/README.md, "NOCS: classification into bins against regression"): the NOCS
 # head compared on the refinement's crops (without --coarse-from), torch seed 0, 6 epochs each:
@@ -141,7 +132,26 @@ mix_sets crops "$work/m3/mix" "$work/nocs_ab/crops128_v1:s4v1" "$work/nocs_ab/cr
 cp models/msos.onnx "$work/m3/msos_start.onnx"
 $py scripts/train.py --model msos2 --data "$work/m3/mix" --out "$work/m3/runs/msos2_ft" --epochs 6 --lr 1e-3 --threads 2 --seed 0 \
   --init "$work/m3/msos_start.onnx" --nocs-weight 0
-$py scripts/export_onnx.py --checkpoint "$work/m3/runs/msos2_ft/last.pt" --out models/msos.onnx --data-seed 2,4,12,14
+$py scripts/export_onnx.py --checkpoint "$work/m3/runs/msos2_ft/last.pt" --out "$work/m3/msos.onnx" --data-seed 2,4,12,14
+
+# The graph-conv refinement (2026-12-23), trained as Mesh R-CNN trains it: on the meshes cubified
+# from that MSOS network's *predicted* voxels (`msos crops --coarse-from`; with the projection of
+# its predicted r_norm), on the v2 seed 14 and v1 seed 4 sets, hidden width 32, with a
+# uniform-Laplacian smoothness term. 2 epochs, batch 16, lr 1e-3, 2 threads (~35 crops/s, 14 min).
+for set in v1 v2; do
+  $msos crops "$work/r2/$set" --split train --out "$work/r2/crops_$set" --size 96 --detector none --coarse-from "$work/m3/msos.onnx"
+done
+mix_shards crops "$work/r2/mix" "$work/r2/crops_v1" "$work/r2/crops_v2"
+mix_shards refine "$work/r2/mix" "$work/r2/crops_v1" "$work/r2/crops_v2"
+$py scripts/train.py --model refine --data "$work/r2/mix" --out "$work/r2/runs/refine" --epochs 2 --batch 16 --lr 1e-3 --threads 2 \
+  --seed 0 --hidden 32 --laplacian-weight 6
+
+# The shipped msos model (2026-12-23): that export fine-tuned for 3 more epochs on the same four
+# sets with mirror augmentation (--flip-augment 0.5: a crop mirrored left-right with its voxels,
+# an exact sample of the mirrored scene), lr 5e-4; ~75 crops/s, 23 min on 2 cores.
+$py scripts/train.py --model msos2 --data "$work/m3/mix" --out "$work/m4/runs/msos2_flip" --epochs 3 --lr 5e-4 --threads 2 --seed 0 \
+  --init "$work/m3/msos.onnx" --nocs-weight 0 --flip-augment 0.5
+$py scripts/export_onnx.py --checkpoint "$work/m4/runs/msos2_flip/last.pt" --out models/msos.onnx --data-seed 2,4,12,14
 
 $py scripts/export_onnx.py --checkpoint "$work/r2/runs/refine/last.pt" --out models/refine.onnx --data-seed 4,14
 $py scripts/export_onnx.py --checkpoint "$work/t12/runs/nocs_ft/last.pt" --out models/nocs.onnx --data-seed 2,4,12,14

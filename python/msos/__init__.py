@@ -252,6 +252,7 @@ class Predictor:
         depth: Optional[np.ndarray] = None,
         *,
         seed: int = 0,
+        mirror_tta: bool = False,
     ) -> Prediction:
         """Runs the pipeline on one image. The GIL is released while it runs.
 
@@ -271,6 +272,8 @@ class Predictor:
             depth: an observed ``(H, W)`` depth map (float32 metres or uint16 millimetres): the
                 pose is solved against it instead of the rendered mesh depth (RGB-D NOCS).
             seed: seed of the RANSAC draws (same seed, same result).
+            mirror_tta: run the MSOS network on each crop and its mirror image and average the
+                two answers (``msos predict --mirror-tta``; the network runs on twice the crops).
         """
         if not isinstance(K, np.ndarray) or K.dtype != np.float64:
             try:
@@ -282,7 +285,7 @@ class Predictor:
         if isinstance(depth, np.ndarray) and depth.dtype in (np.float64, np.float16):
             depth = depth.astype(np.float32)
         text, meshes, depth_mm = self._inner.predict(
-            image, K, detections, _sparse_depth_argument(sparse_depth), depth, seed=int(seed)
+            image, K, detections, _sparse_depth_argument(sparse_depth), depth, seed=int(seed), mirror_tta=bool(mirror_tta)
         )
         record = json.loads(text)
         objects = [_object(o, mesh) for o, mesh in zip(record["objects"], meshes)]

@@ -57,6 +57,7 @@ class Predictor:
         sparse_depth: Optional[np.ndarray] = None,
         depth: Optional[np.ndarray] = None,
         seed: int = 0,
+        mirror_tta: bool = False,
     ) -> tuple[str, list[Optional[tuple[npt.NDArray[np.float64], npt.NDArray[np.uint32]]]], npt.NDArray[np.uint16]]:
         """Runs the pipeline on one image, with the GIL released.
 

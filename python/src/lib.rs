@@ -304,7 +304,7 @@ impl Predictor {
         self.models.runtime.device().to_string()
     }
 
-    #[pyo3(signature = (image, k, detections=None, sparse_depth=None, depth=None, seed=0))]
+    #[pyo3(signature = (image, k, detections=None, sparse_depth=None, depth=None, seed=0, mirror_tta=false))]
     #[allow(clippy::too_many_arguments, reason = "one per keyword argument of the Python method")]
     fn predict<'py>(
         &self,
@@ -315,6 +315,7 @@ impl Predictor {
         sparse_depth: Option<&Bound<'py, PyAny>>,
         depth: Option<&Bound<'py, PyAny>>,
         seed: u64,
+        mirror_tta: bool,
     ) -> PyResult<PredictOutput<'py>> {
         let total = Instant::now();
         let rgb = image_argument(image)?;
@@ -343,6 +344,7 @@ impl Predictor {
                         sparse_depth: sparse.as_ref().map(|depth| SparseDepthInput { depth, name: "sparse_depth" }),
                         modes: PredictModes::from_maps(observed.as_ref(), None),
                         seed,
+                        mirror_tta,
                     },
                 )
                 .and_then(|run| {

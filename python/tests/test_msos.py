@@ -182,6 +182,21 @@ def test_the_same_seed_gives_the_same_result_and_failed_objects_have_no_pose(pre
     assert failed.RT is None and failed.vertices is None and failed.size_m is None
 
 
+def test_mirror_tta_runs_the_msos_network_on_the_mirrored_crops_too(predictor, image):
+    detections = example_detections()
+    plain = predictor.predict(image, example_k(), detections, seed=7)
+    tta = predictor.predict(image, example_k(), detections, seed=7, mirror_tta=True)
+    assert len(tta.objects) == len(plain.objects)
+    for p, t in zip(plain.objects, tta.objects):
+        assert t.status == "ok" and np.all(np.isfinite(t.RT))
+        # The network's depth is the geometric mean with the mirrored crop's: close, not equal.
+        zp, zt = p.record["network_depth_m"], t.record["network_depth_m"]
+        assert zp != zt and abs(zt / zp - 1) < 0.3
+    again = predictor.predict(image, example_k(), detections, seed=7, mirror_tta=True)
+    for a, t in zip(again.objects, tta.objects):
+        np.testing.assert_array_equal(a.RT, t.RT)
+
+
 def test_observed_depth_mode(predictor, image, cli_rgbod):
     depth = np.asarray(Image.open(cli_rgbod / "color_depth.png")).astype(np.uint16)
     result = predictor.predict(image, example_k(), example_detections(), depth=depth)

@@ -119,6 +119,47 @@ class MidEpochResumption(unittest.TestCase):
             self.assertEqual([strip(x) for x in logs[0]], [strip(x) for x in logs[1]])
 
 
+class FlipAugment(unittest.TestCase):
+    def test_a_flipped_sample_is_its_crop_and_voxels_mirrored_and_nothing_else(self):
+        rng = np.random.default_rng(5)
+        batch = {"input": torch.from_numpy(rng.normal(size=(64, 4, CROP, CROP)).astype(np.float32)),
+                 "voxels": torch.from_numpy((rng.random((64, 32, 32, 32)) < 0.3).astype(np.uint8)),
+                 "z_noce": torch.from_numpy(rng.uniform(0.002, 0.004, 64).astype(np.float32))}
+        torch.manual_seed(0)
+        out = train.flip_augment(batch, 0.5)
+        flipped = [i for i in range(64) if not torch.equal(out["input"][i], batch["input"][i])]
+        self.assertTrue(10 < len(flipped) < 54, len(flipped))  # about half, seeded
+        for i in range(64):
+            mirrored = i in flipped
+            # Crop columns reversed (image x), voxels along their last index (x of [z][y][x]).
+            want_in = batch["input"][i].flip(-1) if mirrored else batch["input"][i]
+            want_vox = batch["voxels"][i].flip(-1) if mirrored else batch["voxels"][i]
+            self.assertTrue(torch.equal(out["input"][i], want_in), i)
+            self.assertTrue(torch.equal(out["voxels"][i], want_vox), i)
+        self.assertTrue(out["z_noce"] is batch["z_noce"])
+        # A voxel at x index 3 of a flipped sample moves to x index 28, its y and z kept.
+        one = {"input": torch.zeros(1, 4, CROP, CROP), "voxels": torch.zeros(1, 32, 32, 32, dtype=torch.uint8)}
+        one["voxels"][0, 7, 11, 3] = 1
+        one["input"][0, 3, 5, 2] = 1.0
+        got = train.flip_augment(one, 1.0)
+        self.assertEqual(torch.nonzero(got["voxels"][0]).tolist(), [[7, 11, 28]])
+        self.assertEqual(torch.nonzero(got["input"][0]).tolist(), [[3, 5, CROP - 3]])
+        self.assertTrue(train.flip_augment(one, 0.0) is one)
+        # The same torch seed flips the same samples (the run's RNG state is checkpointed).
+        torch.manual_seed(0)
+        again = train.flip_augment(batch, 0.5)
+        self.assertTrue(torch.equal(again["input"], out["input"]))
+
+    def test_flipping_is_refused_with_the_nocs_term(self):
+        with tempfile.TemporaryDirectory() as tmp:
+            write_crop_shards(pathlib.Path(tmp) / "data", [4])
+            out = subprocess.run([sys.executable, str(SCRIPTS / "train.py"), "--model", "msos2", "--data", str(pathlib.Path(tmp) / "data"),
+                                  "--out", str(pathlib.Path(tmp) / "run"), "--epochs", "1", "--batch", "2", "--flip-augment", "0.5"],
+                                 capture_output=True, text=True)
+            self.assertNotEqual(out.returncode, 0)
+            self.assertIn("--flip-augment: only for --model msos, or msos2 with --nocs-weight 0", out.stderr)
+
+
 class InitFromOnnx(unittest.TestCase):
     def test_a_folded_export_imports_to_the_same_function_and_a_wrong_one_is_refused(self):
         with tempfile.TemporaryDirectory() as tmp:

@@ -129,6 +129,12 @@ pub struct BatchArgs {
     /// mesh. For ablations; the default runs it.
     #[arg(long)]
     pub no_refine: bool,
+    /// Mirror test-time augmentation: run the MSOS network on each crop and on its mirror image
+    /// and average the two answers (voxels mirrored back, depth and radius as geometric means).
+    /// Exact for this network, which cannot see where its crop was cut (models/README.md, "Mirror
+    /// augmentation"); the MSOS network then runs on twice the crops.
+    #[arg(long)]
+    pub mirror_tta: bool,
     /// Folder with msos.onnx, nocs.onnx, refine.onnx and detector.onnx (default: $MSOS_MODELS, ./models,
     /// the shipped models/).
     #[arg(long, value_name = "DIR")]
@@ -205,6 +211,7 @@ fn request(args: BatchArgs) -> BatchRequest {
         seed: args.seed,
         shape_samples: args.shape_samples,
         refine: !args.no_refine,
+        mirror_tta: args.mirror_tta,
         models: args.models,
         detector: args.detector,
         runtime: RuntimeConfig { library_path: args.ort_lib, threads: None, device: args.device },

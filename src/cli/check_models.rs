@@ -21,6 +21,7 @@ use crate::io::detections::{read_detections, DetectionOptions};
 use crate::io::photo::read_photo;
 use crate::pipeline::detector::{Detection, DetectorConfig};
 use crate::pipeline::models::detector::DetectorModel;
+use crate::pipeline::models::msos::mirror_averaged;
 use crate::pipeline::predict::lift::{lift_mesh, LiftConfig};
 use crate::pipeline::predict::shape::{mesh_from_voxel_logits, ShapeConfig};
 use crate::pipeline::refine::CropProjection;
@@ -83,6 +84,12 @@ pub struct CheckModelsArgs {
     /// Write the figures as JSON here.
     #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
+    /// Mirror test-time augmentation: run the MSOS network on each crop and on its mirror image
+    /// and average the two answers (voxels mirrored back, depth and radius as geometric means).
+    /// Exact for this network, which cannot see where its crop was cut (models/README.md, "Mirror
+    /// augmentation"); the MSOS network then runs on twice the crops.
+    #[arg(long)]
+    pub mirror_tta: bool,
     /// Measure the detector only (no MSOS, NOCS or refinement figures; much faster).
     #[arg(long)]
     pub detector_only: bool,
@@ -318,7 +325,11 @@ pub fn run(args: CheckModelsArgs) -> anyhow::Result<super::ExitCode> {
                     None => input_of(*c, s),
                 })
                 .collect();
-            let outputs = msos.predict(&crops)?;
+            let outputs = if args.mirror_tta {
+                mirror_averaged(&crops, msos.crop_size(), msos.voxel_size(), |c| msos.predict(c))?
+            } else {
+                msos.predict(&crops)?
+            };
             let nocs_out = nocs.predict(&nocs_crops)?;
             for (((category, sample, gt_in_view, refine_input, nocs_sample), out), nocs_pred) in samples.iter().zip(&outputs).zip(&nocs_out) {
                 let (tau, f) = (f64::from(sample.tau), f64::from(sample.focal_px));

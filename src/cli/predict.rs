@@ -181,6 +181,12 @@ pub struct PredictArgs {
     /// mesh. For ablations; the default runs it.
     #[arg(long)]
     pub no_refine: bool,
+    /// Mirror test-time augmentation: run the MSOS network on each crop and on its mirror image
+    /// and average the two answers (voxels mirrored back, depth and radius as geometric means).
+    /// Exact for this network, which cannot see where its crop was cut (models/README.md, "Mirror
+    /// augmentation"); the MSOS network then runs on twice the crops.
+    #[arg(long)]
+    pub mirror_tta: bool,
     /// Do not write STEM.html (the page with the overlay, the 3D view and the table).
     #[arg(long)]
     pub no_html: bool,
@@ -362,6 +368,7 @@ pub fn run(args: PredictArgs) -> anyhow::Result<ExitCode> {
             sparse_depth: sparse.as_ref().map(|(name, depth)| SparseDepthInput { depth, name }),
             modes,
             seed: args.seed,
+            mirror_tta: args.mirror_tta,
         },
     )?;
     let config = models.predict_config(args.seed);

@@ -119,6 +119,16 @@ fn batch_oracle_evaluates_resumes_and_shards() {
     let other = batch(&root, &sharded, &["--detections", "gt", "--outputs", "none"]);
     assert_eq!(other.status.code(), Some(1), "{}", text(&other));
     assert!(text(&other).contains("other settings") && text(&other).contains("nocs"), "{}", text(&other));
+    // So is resuming with the MSOS network's mirror averaging, which changes every record.
+    let mirrored = batch(&root, &full, &[&ORACLE[..], &["--resume", "--mirror-tta"]].concat());
+    assert_eq!(mirrored.status.code(), Some(1), "{}", text(&mirrored));
+    assert!(text(&mirrored).contains("other settings") && text(&mirrored).contains("mirror_tta: true here, missing there"), "{}", text(&mirrored));
+    let mirrored_out = dir.path().join("mirrored");
+    let first = batch(&root, &mirrored_out, &[&ORACLE[..], &["--mirror-tta", "--outputs", "none", "--limit", "1"]].concat());
+    assert_eq!(first.status.code(), Some(0), "{}", text(&first));
+    let plain = batch(&root, &mirrored_out, &[&ORACLE[..], &["--resume", "--outputs", "none", "--limit", "1"]].concat());
+    assert_eq!(plain.status.code(), Some(1), "{}", text(&plain));
+    assert!(text(&plain).contains("mirror_tta: missing here, true there"), "{}", text(&plain));
 }
 
 #[test]

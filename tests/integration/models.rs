@@ -213,3 +213,51 @@ fn int8_copies_are_the_shipped_models_quantized_and_agree_with_them_on_example_c
         assert!(best > 0.8, "{:?}: the int8 detector's best mask IoU with the float one's is {best:.3}", f.category);
     }
 }
+
+/// Mirror test-time augmentation (`--mirror-tta`) rests on two facts, checked on the example:
+/// the crop of the mirrored image (masks and boxes mirrored) is the mirrored crop, and the
+/// shipped MSOS network's averaged answer for the mirrored crops is its averaged answer for the
+/// crops, mirrored: voxels reversed along x, the same depth and radius.
+#[test]
+fn mirror_averaging_answers_the_mirrored_image_with_the_mirrored_object() {
+    use msos::pipeline::models::msos::{mirror_averaged, mirror_crop};
+    let runtime = runtime();
+    let msos = MsosModel::load(runtime, &shipped_models_dir().join("msos.onnx")).unwrap();
+    let (p, v) = (msos.crop_size(), msos.voxel_size());
+    let photo = read_photo(&example("color.png")).unwrap();
+    let (w, h) = (photo.width(), photo.height());
+    let detections = read_detections_json(&example("detections.json"), w, h).unwrap();
+    let mirrored_photo = image::imageops::flip_horizontal(&photo);
+    let mirrored_detections: Vec<_> = detections
+        .iter()
+        .map(|d| {
+            let mut m = d.clone();
+            let [x_min, y_min, x_max, y_max] = d.bbox;
+            m.bbox = [f64::from(w - 1) - x_max, y_min, f64::from(w - 1) - x_min, y_max];
+            m.mask = d.mask.chunks_exact(w as usize).flat_map(|row| row.iter().rev().copied()).collect();
+            m
+        })
+        .collect();
+    let crops = example_crops(&photo, &detections, p);
+    let mirrored_crops = example_crops(&mirrored_photo, &mirrored_detections, p);
+    for (c, m) in crops.iter().zip(&mirrored_crops) {
+        let want = mirror_crop(&c.input, p);
+        let worst = want.iter().zip(&m.input).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+        assert!(worst < 1e-4, "the mirrored image's crop differs from the mirrored crop by {worst}");
+    }
+    let focal = 600.0;
+    let plain = mirror_averaged(&inputs_of(&crops, &detections, focal), p, v, |c| msos.predict(c)).unwrap();
+    let mirrored = mirror_averaged(&inputs_of(&mirrored_crops, &detections, focal), p, v, |c| msos.predict(c)).unwrap();
+    for (a, b) in plain.iter().zip(&mirrored) {
+        assert!((a.z_noce / b.z_noce - 1.0).abs() < 1e-4, "z_noce {} vs {}", a.z_noce, b.z_noce);
+        assert!((a.r_norm / b.r_norm - 1.0).abs() < 1e-4, "r_norm {} vs {}", a.r_norm, b.r_norm);
+        let back = mirror_crop(&b.voxel_logits, v);
+        let worst = a.voxel_logits.iter().zip(&back).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
+        assert!(worst < 1e-3, "voxel logits differ from the mirrored answer's by {worst}");
+    }
+    // Without the averaging the network is not mirror-symmetric: the test would find that.
+    let one = msos.predict(&inputs_of(&crops, &detections, focal)).unwrap();
+    let one_mirrored = msos.predict(&inputs_of(&mirrored_crops, &detections, focal)).unwrap();
+    let moved = one.iter().zip(&one_mirrored).map(|(a, b)| (a.z_noce / b.z_noce - 1.0).abs()).fold(0.0, f64::max);
+    assert!(moved > 1e-6, "the network alone answered the mirrored crops alike (depth within {moved})");
+}

@@ -112,12 +112,13 @@ pub(super) fn prepare_out_dir(out: &Path, manifest: &Manifest) -> Result<(), Pip
         if existing != *manifest {
             let ours = encode(manifest)?;
             let theirs = encode(&existing)?;
-            let differ: Vec<String> = ours
-                .as_object()
+            // Every key either side has (a setting left out when off is in one of them only).
+            let keys: std::collections::BTreeSet<&String> = [&ours, &theirs].into_iter().filter_map(|v| v.as_object()).flat_map(|o| o.keys()).collect();
+            let shown = |v: Option<&serde_json::Value>| v.map_or("missing".to_owned(), |v| v.to_string());
+            let differ: Vec<String> = keys
                 .into_iter()
-                .flatten()
-                .filter(|(k, v)| theirs.get(k.as_str()) != Some(v))
-                .map(|(k, v)| format!("{k}: {v} here, {} there", theirs.get(k.as_str()).map_or("missing".to_owned(), |t| t.to_string())))
+                .filter(|k| ours.get(k.as_str()) != theirs.get(k.as_str()))
+                .map(|k| format!("{k}: {} here, {} there", shown(ours.get(k.as_str())), shown(theirs.get(k.as_str()))))
                 .collect();
             return Err(PipelineError::Batch(format!(
                 "{} holds a batch run with other settings ({}); its records would mix with this run's. Choose another --out",

@@ -123,6 +123,8 @@ pub struct BatchRequest {
     pub seed: u64,
     pub shape_samples: usize,
     pub refine: bool,
+    /// [`PredictConfig::mirror_tta`].
+    pub mirror_tta: bool,
     /// `None`: [`default_models_dir`].
     pub models: Option<PathBuf>,
     /// With [`DetectionsSource::Model`]: the detector file instead of the folder's `detector.onnx`.
@@ -149,6 +151,7 @@ pub struct BatchConfig {
     pub seed: u64,
     pub shape_samples: usize,
     pub refine: bool,
+    pub mirror_tta: bool,
     pub models: PathBuf,
     /// The detector file instead of `models/detector.onnx` (only with [`DetectionsSource::Model`]).
     pub detector: Option<PathBuf>,
@@ -190,6 +193,7 @@ impl BatchConfig {
             seed: request.seed,
             shape_samples: request.shape_samples,
             refine: request.refine,
+            mirror_tta: request.mirror_tta,
             runtime: request.runtime,
             frames,
         })
@@ -212,6 +216,7 @@ impl BatchConfig {
             nocs: if self.gt_nocs { "gt" } else { "model" }.to_owned(),
             rgb_od: self.rgb_od,
             refine: self.refine,
+            mirror_tta: self.mirror_tta,
             seed: self.seed,
             shape_samples: self.shape_samples,
             models: self.models.display().to_string(),
@@ -234,6 +239,9 @@ pub(super) struct Manifest {
     nocs: String,
     rgb_od: bool,
     refine: bool,
+    /// `--mirror-tta`; absent when off (and from folders written before it existed).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    mirror_tta: bool,
     seed: u64,
     shape_samples: usize,
     models: String,
@@ -304,7 +312,7 @@ pub fn run_batch(config: &BatchConfig, on_frame: &(dyn Fn(&FrameId, &FrameOutcom
         refine: config.refine,
         detector: DetectorChoice::new(config.detections == DetectionsSource::Model, config.detector.as_deref()),
     })?;
-    let predict = models.predict_config(config.seed);
+    let predict = PredictConfig { mirror_tta: config.mirror_tta, ..models.predict_config(config.seed) };
     let shared = Shared { config, models, predict };
 
     let start = Instant::now();
@@ -658,6 +666,7 @@ mod tests {
             seed: 0,
             shape_samples: 0,
             refine: true,
+            mirror_tta: false,
             models: None,
             detector: None,
             runtime,

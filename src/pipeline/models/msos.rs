@@ -68,6 +68,52 @@ pub struct MsosOutput {
     pub r_norm: f64,
 }
 
+/// The crop mirrored left to right (`[C, P, P]` flattened, each row reversed).
+pub fn mirror_crop(input: &[f32], crop_size: usize) -> Vec<f32> {
+    input.chunks_exact(crop_size).flat_map(|row| row.iter().rev().copied()).collect()
+}
+
+/// Mirror test-time augmentation: the MSOS outputs of each crop averaged with those of its mirror
+/// image, in one run of `run` over the crops and their mirrors (a batch of twice as many).
+///
+/// The mirrored crop is the crop of the scene mirrored in the camera's `x` (the network does not
+/// see where the window is), so its voxels are the object's with `x` negated, and its `Z` and
+/// `R` are the object's: the voxel logits are averaged with the mirror's reversed along `x`, and
+/// `z_noce` and `r_norm` are geometric means (the network regresses their logarithms).
+/// `voxel_size` is `V` of the `V³` grid; `crop_size` the side `P` of the `[4, P, P]` crops.
+pub fn mirror_averaged(
+    crops: &[CropInput<'_>],
+    crop_size: usize,
+    voxel_size: usize,
+    run: impl FnOnce(&[CropInput<'_>]) -> Result<Vec<MsosOutput>, PipelineError>,
+) -> Result<Vec<MsosOutput>, PipelineError> {
+    let mirrored: Vec<Vec<f32>> = crops.iter().map(|c| mirror_crop(c.input, crop_size)).collect();
+    let both: Vec<CropInput<'_>> =
+        crops.iter().copied().chain(crops.iter().zip(&mirrored).map(|(c, m)| CropInput { input: m, ..*c })).collect();
+    let outputs = run(&both)?;
+    let n = crops.len();
+    if outputs.len() != 2 * n {
+        return Err(PipelineError::Predict(format!("the MSOS network returned {} outputs for {} crops", outputs.len(), 2 * n)));
+    }
+    let (plain, mirror) = outputs.split_at(n);
+    let v = voxel_size;
+    plain
+        .iter()
+        .zip(mirror)
+        .map(|(a, b)| {
+            if a.voxel_logits.len() != v.pow(3) || b.voxel_logits.len() != v.pow(3) {
+                return Err(PipelineError::Predict(format!("the MSOS network returned {} voxel logits, a {v}³ grid has {}", a.voxel_logits.len(), v.pow(3))));
+            }
+            let back = mirror_crop(&b.voxel_logits, v);
+            Ok(MsosOutput {
+                voxel_logits: a.voxel_logits.iter().zip(&back).map(|(x, y)| (x + y) / 2.0).collect(),
+                z_noce: (a.z_noce * b.z_noce).sqrt(),
+                r_norm: (a.r_norm * b.r_norm).sqrt(),
+            })
+        })
+        .collect()
+}
+
 /// The loaded MSOS model.
 #[derive(Debug)]
 pub struct MsosModel {
@@ -137,5 +183,75 @@ impl MsosModel {
                 }
             })
             .collect())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dataset::Category;
+
+    const P: usize = 4;
+    const V: usize = 4;
+
+    /// A fake network: voxel `(z, y, x)` is the crop's channel-0 pixel `(y, x)` plus `w·x`,
+    /// `z_noce` and `r_norm` grow with the crop's left half. `w = 0` makes it mirror-equivariant.
+    fn fake(crops: &[CropInput<'_>], w: f32) -> Vec<MsosOutput> {
+        crops
+            .iter()
+            .map(|c| {
+                let voxel_logits = (0..V.pow(3)).map(|i| c.input[i % (V * V)] + w * (i % V) as f32).collect();
+                let left: f32 = (0..P * P).filter(|i| i % P < P / 2).map(|i| c.input[i]).sum();
+                MsosOutput { voxel_logits, z_noce: f64::from(2.0 + left), r_norm: f64::from(1.0 + left) }
+            })
+            .collect()
+    }
+
+    fn crop(seed: u32) -> Vec<f32> {
+        (0..4 * P * P).map(|i| ((i as u32 * 7 + seed * 13) % 11) as f32 / 11.0).collect()
+    }
+
+    #[test]
+    fn mirroring_reverses_rows_and_twice_is_the_identity() {
+        let c = crop(1);
+        let m = mirror_crop(&c, P);
+        for ch in 0..4 {
+            for row in 0..P {
+                for col in 0..P {
+                    assert_eq!(m[(ch * P + row) * P + col], c[(ch * P + row) * P + P - 1 - col]);
+                }
+            }
+        }
+        assert_eq!(mirror_crop(&m, P), c);
+    }
+
+    #[test]
+    fn averaging_is_the_mean_with_the_mirrored_answer_in_one_run() {
+        let (a, b) = (crop(1), crop(2));
+        let inputs = [a.as_slice(), b.as_slice()].map(|input| CropInput { input, category: Category::Mug, focal_px: 500.0, window_side_px: 80.0 });
+        let mut batches = Vec::new();
+        let got = mirror_averaged(&inputs, P, V, |c| {
+            batches.push(c.len());
+            Ok(fake(c, 0.5))
+        })
+        .unwrap();
+        assert_eq!(batches, vec![4]);
+        for (input, out) in inputs.iter().zip(&got) {
+            let plain = &fake(std::slice::from_ref(input), 0.5)[0];
+            let m = mirror_crop(input.input, P);
+            let mirrored = &fake(&[CropInput { input: &m, ..*input }], 0.5)[0];
+            let back = mirror_crop(&mirrored.voxel_logits, V);
+            for ((got, a), b) in out.voxel_logits.iter().zip(&plain.voxel_logits).zip(&back) {
+                assert!((got - (a + b) / 2.0).abs() < 1e-6);
+            }
+            assert_eq!(out.voxel_logits.len(), V.pow(3));
+            assert!((out.z_noce - (plain.z_noce * mirrored.z_noce).sqrt()).abs() < 1e-12);
+            assert!((out.r_norm - (plain.r_norm * mirrored.r_norm).sqrt()).abs() < 1e-12);
+        }
+        // For a network whose voxels are mirror-equivariant, the voxels are its plain answer.
+        let equivariant = mirror_averaged(&inputs, P, V, |c| Ok(fake(c, 0.0))).unwrap();
+        assert_eq!(equivariant[0].voxel_logits, fake(&inputs[..1], 0.0)[0].voxel_logits);
+        // A network that answers for fewer crops than it was given is an error, not a guess.
+        assert!(mirror_averaged(&inputs, P, V, |c| Ok(fake(&c[..3], 0.0))).is_err());
     }
 }

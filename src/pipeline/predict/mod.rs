@@ -60,7 +60,7 @@ use self::rgbod::{correct_depth, DepthCorrection, DepthPoint};
 use self::shape::{mesh_from_voxel_logits, ShapeConfig, ShapeResult};
 use super::crop::{crop_detection, Crop, CropConfig, CropWindow, PixelBox};
 use super::detector::Detection;
-use super::models::msos::MsosOutput;
+use super::models::msos::{mirror_averaged, MsosOutput};
 use super::models::CropInput;
 use super::refine::CropProjection;
 use super::targets::{depth_from_z_noce, focal_px, radius_from_r_norm};
@@ -86,6 +86,10 @@ pub struct PredictConfig {
     pub min_mask_pixels: usize,
     /// Seed of the RANSAC draws (stream = detection index).
     pub seed: u64,
+    /// Mirror test-time augmentation of the MSOS network: each crop's outputs averaged with its
+    /// mirror image's ([`crate::pipeline::models::msos::mirror_averaged`]; the network runs on
+    /// twice the crops).
+    pub mirror_tta: bool,
 }
 
 impl PredictConfig {
@@ -100,6 +104,7 @@ impl PredictConfig {
             pose: PoseConfig::default(),
             min_mask_pixels: 32,
             seed,
+            mirror_tta: false,
         }
     }
 }
@@ -343,7 +348,11 @@ pub fn predict_image(
         let focal = focal_px(&intrinsics);
         let inputs = crop_inputs(&crops, detections, focal);
         let start = Instant::now();
-        let msos = networks.msos(&inputs)?;
+        let msos = if config.mirror_tta {
+            mirror_averaged(&inputs, networks.crop_size(), networks.voxel_size(), |crops| networks.msos(crops))?
+        } else {
+            networks.msos(&inputs)?
+        };
         timings.msos_network_ms = ms_since(start);
         // The NOCS network's crops: the same windows, cut at its own size when it differs (and
         // it runs).

@@ -10,7 +10,7 @@ use std::time::Instant;
 use image::RgbImage;
 
 use super::rgbod::{assign_depth_points, depth_points_from_map, mark_missing_depth_points, DepthPoint};
-use super::{predict_image, DepthMap, ImagePrediction, LoadedModels, PredictModes};
+use super::{predict_image, DepthMap, ImagePrediction, LoadedModels, PredictConfig, PredictModes};
 use crate::geometry::{ImageSize, Intrinsics};
 use crate::io::sparse_depth::SparseDepth;
 use crate::pipeline::detector::{Detection, DetectorConfig};
@@ -37,6 +37,8 @@ pub struct PhotoInputs<'a> {
     pub modes: PredictModes<'a>,
     /// Seed of the RANSAC draws.
     pub seed: u64,
+    /// [`super::PredictConfig::mirror_tta`].
+    pub mirror_tta: bool,
 }
 
 /// What [`predict_photo`] found.
@@ -89,7 +91,7 @@ pub fn predict_photo(models: &LoadedModels, inputs: PhotoInputs<'_>) -> Result<P
         Some(sparse) => object_depth_points(sparse.depth, &detections, size, sparse.name).map_err(|source| in_sparse_depth(sparse.name, source))?,
         None => (Vec::new(), Vec::new()),
     };
-    let config = models.predict_config(inputs.seed);
+    let config = PredictConfig { mirror_tta: inputs.mirror_tta, ..models.predict_config(inputs.seed) };
     let mut prediction = predict_image(&models.networks, inputs.rgb, inputs.intrinsics, &detections, &depth_points, &inputs.modes, &config)?;
     mark_missing_depth_points(&mut prediction.objects, &missing_points);
     Ok(PhotoPrediction { detections, prediction, detect_ms })

@@ -330,7 +330,15 @@ def test_a_second_predictor_cannot_change_the_runtime(predictor, tmp_path):
 
 def test_the_gil_is_released_during_predict(predictor, image):
     K, detections = example_k(), example_detections()
-    worker = threading.Thread(target=lambda: [predictor.predict(image, K, detections) for _ in range(3)])
+
+    def work():
+        # Predictions for at least half a second, however fast this machine is (three once took
+        # under the 0.2 s the assertion below needs).
+        began = time.perf_counter()
+        while time.perf_counter() - began < 0.5:
+            predictor.predict(image, K, detections)
+
+    worker = threading.Thread(target=work)
     ticks = 0
     worker.start()
     start = time.perf_counter()

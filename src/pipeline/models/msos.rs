@@ -101,8 +101,8 @@ pub fn mirror_averaged(
         .iter()
         .zip(mirror)
         .map(|(a, b)| {
-            if a.voxel_logits.len() != v.pow(3) || b.voxel_logits.len() != v.pow(3) {
-                return Err(PipelineError::Predict(format!("the MSOS network returned {} voxel logits, a {v}³ grid has {}", a.voxel_logits.len(), v.pow(3))));
+            if let Some(bad) = [a, b].into_iter().find(|o| o.voxel_logits.len() != v.pow(3)) {
+                return Err(PipelineError::Predict(format!("the MSOS network returned {} voxel logits, a {v}³ grid has {}", bad.voxel_logits.len(), v.pow(3))));
             }
             let back = mirror_crop(&b.voxel_logits, v);
             Ok(MsosOutput {
@@ -253,5 +253,13 @@ mod tests {
         assert_eq!(equivariant[0].voxel_logits, fake(&inputs[..1], 0.0)[0].voxel_logits);
         // A network that answers for fewer crops than it was given is an error, not a guess.
         assert!(mirror_averaged(&inputs, P, V, |c| Ok(fake(&c[..3], 0.0))).is_err());
+        // So is a wrong-sized grid for a mirror crop, and the error gives that grid's size.
+        let short_mirror = mirror_averaged(&inputs, P, V, |c| {
+            let mut out = fake(c, 0.0);
+            out[3].voxel_logits.truncate(5);
+            Ok(out)
+        });
+        let message = short_mirror.unwrap_err().to_string();
+        assert!(message.contains("returned 5 voxel logits"), "{message}");
     }
 }

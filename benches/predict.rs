@@ -39,7 +39,7 @@ use msos::pipeline::detector::{Detection, DetectorConfig};
 use msos::pipeline::models::default_models_dir;
 use msos::pipeline::models::detector::DetectorModel;
 use msos::pipeline::predict::rgbod::{assign_depth_points, DepthPoint};
-use msos::pipeline::predict::{predict_image, ImagePrediction, ImageTimings, Networks, PredictConfig, PredictModes, ShippedNetworks};
+use msos::pipeline::predict::{predict_image, ImagePrediction, ImageTimings, PredictConfig, PredictModes, ShippedNetworks};
 use msos::pipeline::runtime::{Runtime, RuntimeConfig};
 
 /// Everything loaded once.
@@ -116,7 +116,7 @@ fn load() -> Result<Setup, String> {
     let detections = read_scene_detections(&dir)?;
     let points = read_scene_points(&dir)?;
     let depth_points = assign_depth_points(&points, &detections, rgb.width(), rgb.height()).map_err(|e| e.to_string())?;
-    let config = PredictConfig { refine_mesh: refine, ..PredictConfig::new(networks.crop_size(), 0) };
+    let config = networks.predict_config(0);
     eprintln!(
         "predict bench: {}x{} image, {} detections, models {}, mesh refinement {}, ONNX Runtime {} ({} intra-op threads), rayon {} threads",
         rgb.width(),

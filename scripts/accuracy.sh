@@ -67,7 +67,8 @@ for set in v1 v2; do
   run "${set}_rgbod_gt_mirror_tta" $set --detections gt --rgb-od --mirror-tta
 done
 if [[ -z ${ONLY:-} ]]; then
-  $msos check-models "$work/v1_camera" --split val --models models --json "$out/check_models_v1_camera.json" >/dev/null
+  $msos check-models "$work/v1_camera" --split val --models models --json "$out/check_models_v1_camera.json" \
+    --positives tests/data/photos/positives/annotations.json >/dev/null
   $msos check-models "$work/v1_camera" --split val --models models --mirror-tta --json "$out/check_models_v1_camera_mirror_tta.json" >/dev/null
   for d in default detector2; do
     models=models; [[ $d == detector2 ]] && models=$det2_models
@@ -160,4 +161,13 @@ for d in ["default", "detector2"]:
     print(f"\ncheck-models --detector-only, {d} (v2 set): recall {c['detector_recall_at_iou50']:.3f}, precision {c['detector_precision_at_iou50']:.3f}, "
           f"mean best IoU {c['detector_mean_best_mask_iou']:.3f}; real negatives {r['negative_detections']} in {r['negative_photos']} photos "
           f"({r['negative_detections_per_photo']:.3f} per photo); real positives recall {r['positive_recall_at_iou50']:.3f} ({r['positive_objects']} objects)")
+objects = json.load(open(out / "check_models_v1_camera.json")).get("real_positive_objects", [])
+if objects:
+    print("\nreal photographs, hand-drawn masks (tests/data/photos/positives; RGB, intrinsics from EXIF or the guess)\n")
+    print("| photo | class | measure | predicted | real range | view elevation read / predicted | angle to up | roll |\n|---|---|---|---|---|---|---|---|")
+    mm = lambda m: f"{1e3 * m:.0f} mm"
+    for o in objects:
+        u = o["upright"] or {}
+        print(f"| `{o['file_name']}` | {o['category']} | {o['measure']} | {mm(o['measure_m'])} | {mm(o['range_m'][0])}–{mm(o['range_m'][1])} | "
+              f"{o['view_elevation_deg']:.0f}° / {u.get('elevation_deg', float('nan')):.0f}° | {u.get('angle_to_up_deg', float('nan')):.1f}° | {u.get('roll_deg', float('nan')):+.1f}° |")
 EOF

@@ -160,8 +160,15 @@ def main() -> None:
         out_dims = model.graph.output[0].type.tensor_type.shape.dim
         out_dims[1].ClearField("dim_param")
         out_dims[1].dim_value = nets.NUM_CLASSES + 2
+    contract = CONTRACTS[name]
+    if meta.get("voxel_frame", "camera") == "ray":
+        # Voxel targets in the ray frame (`msos crops --voxel-frame ray`): msos/3, the msos/2
+        # network whose voxels msos turns from the crop's ray into camera axes.
+        if name != "msos2":
+            raise SystemExit(f"{args.checkpoint}: ray-frame voxels are a msos/3 (--model msos2) contract, not {name}'s")
+        contract = "msos/3"
     props = {
-        "msos.contract": CONTRACTS[name],
+        "msos.contract": contract,
         "msos.classes": CLASS_NAMES,
         "msos.train_seed": str(ckpt.get("seed", "")),
         "msos.train_epochs": str(ckpt.get("epoch", "")),

@@ -7,6 +7,8 @@
   P = 16, voxels of V = 4) with outputs known in closed form from the crop's mean m over all its
   values: voxel logits m everywhere, z_noce = 0.002 + 0.001 m, r_crop (v2) or r_norm (v1)
   = 0.4 + 0.1 m. The tests check the wrapper's conversion r_crop -> r_norm against these.
+* `tiny_msos_v3.onnx`: the `msos/3` contract (the outputs of `tiny_msos_v2.onnx`; its voxels
+  are read in the ray frame).
 * `tiny_msos_v0.onnx`: `tiny_msos_v2.onnx` claiming the contract `msos/0`, which no msos reads.
 
 Needs only the `onnx` package (no torch):
@@ -37,11 +39,11 @@ CROP_METADATA = {
 
 
 def tiny_msos(version: int) -> onnx.ModelProto:
-    """The tiny msos/1 or msos/2 model described in the module docs."""
+    """The tiny msos/1, msos/2 or msos/3 model described in the module docs."""
     p, v = TINY_CROP, TINY_VOXELS
     f = TensorProto.FLOAT
     crop = helper.make_tensor_value_info("crop", f, ["batch", 4, p, p])
-    radius = "r_crop" if version == 2 else "r_norm"
+    radius = "r_crop" if version >= 2 else "r_norm"
     outputs = [
         helper.make_tensor_value_info("voxel_logits", f, ["batch", v, v, v]),
         helper.make_tensor_value_info("z_noce", f, ["batch"]),
@@ -95,7 +97,8 @@ def main() -> None:
     folder.mkdir(parents=True, exist_ok=True)
     v0 = tiny_msos(2)
     helper.set_model_props(v0, {"msos.contract": "msos/0", **CROP_METADATA})
-    for name, m in [("tiny_affine_relu", model), ("tiny_msos_v2", tiny_msos(2)), ("tiny_msos_v1", tiny_msos(1)), ("tiny_msos_v0", v0)]:
+    for name, m in [("tiny_affine_relu", model), ("tiny_msos_v2", tiny_msos(2)), ("tiny_msos_v1", tiny_msos(1)),
+                    ("tiny_msos_v3", tiny_msos(3)), ("tiny_msos_v0", v0)]:
         out = folder / f"{name}.onnx"
         onnx.save(m, out)
         print(f"wrote {out} ({out.stat().st_size} bytes)")

@@ -407,7 +407,9 @@ def flip_augment(batch: dict[str, torch.Tensor], probability: float) -> dict[str
     approximation: the mirrored crop is the crop of the scene mirrored in the camera's x (the
     window moves to the mirrored place, and the network does not see where the window is), whose
     view-frame voxels (camera axes, index [z][y][x]) are the original's with x negated; Z, tau, f
-    and R, so z_noce and r_crop, are unchanged. (The NOCS target is not mirrored this way, so the
+    and R, so z_noce and r_crop, are unchanged. Ray-frame voxels (`msos crops --voxel-frame ray`,
+    msos/3) mirror the same way: the mirrored window's ray rotation is the original's conjugated
+    by the x mirror. (The NOCS target is not mirrored this way, so the
     NOCS term refuses it: main.)"""
     flip = torch.rand(batch["input"].shape[0]) < probability
     if not flip.any():

@@ -146,12 +146,27 @@ mix_shards refine "$work/r2/mix" "$work/r2/crops_v1" "$work/r2/crops_v2"
 $py scripts/train.py --model refine --data "$work/r2/mix" --out "$work/r2/runs/refine" --epochs 2 --batch 16 --lr 1e-3 --threads 2 \
   --seed 0 --hidden 32 --laplacian-weight 6
 
-# The shipped msos model (2026-12-23): that export fine-tuned for 3 more epochs on the same four
+# The msos/2 model of 2026-12-23: that export fine-tuned for 3 more epochs on the same four
 # sets with mirror augmentation (--flip-augment 0.5: a crop mirrored left-right with its voxels,
 # an exact sample of the mirrored scene), lr 5e-4; ~75 crops/s, 23 min on 2 cores.
 $py scripts/train.py --model msos2 --data "$work/m3/mix" --out "$work/m4/runs/msos2_flip" --epochs 3 --lr 5e-4 --threads 2 --seed 0 \
   --init "$work/m3/msos.onnx" --nocs-weight 0 --flip-augment 0.5
-$py scripts/export_onnx.py --checkpoint "$work/m4/runs/msos2_flip/last.pt" --out models/msos.onnx --data-seed 2,4,12,14
+$py scripts/export_onnx.py --checkpoint "$work/m4/runs/msos2_flip/last.pt" --out "$work/m4/msos.onnx" --data-seed 2,4,12,14
+
+# The shipped msos model (2026-12-23, second session; msos/3): the same four sets cut again with
+# ray-frame voxel targets (--voxel-frame ray: the view frame turned to face each crop window's
+# centre ray, which the crop can show), then that checkpoint fine-tuned 3 epochs with mirror
+# augmentation, lr 3e-4, seed 1; ~76 crops/s, 22 min on 2 cores. (The control, not shipped: the
+# same command on "$work/m3/mix", the camera-axes targets; models/README.md, "MSOS: voxels in the
+# ray frame".)
+for pair in "$work/r2/v1:v1s4" "$work/r2/v2:v2s14" "$work/synth_train2:v1s2" "$work/t12/v2:v2s12"; do
+  $msos crops "${pair%:*}" --split train --out "$work/m6/crops_${pair##*:}" --size 128 --detector none --voxel-frame ray
+done
+mix_sets crops "$work/m6/mix" "$work/m6/crops_v1s4:s4v1" "$work/m6/crops_v2s14:s14v2" "$work/m6/crops_v1s2:s2v1" \
+  "$work/m6/crops_v2s12:s12v2"
+$py scripts/train.py --model msos2 --data "$work/m6/mix" --out "$work/m6/runs/msos3" --epochs 3 --lr 3e-4 --threads 2 --seed 1 \
+  --init "$work/m4/runs/msos2_flip/last.pt" --nocs-weight 0 --flip-augment 0.5
+$py scripts/export_onnx.py --checkpoint "$work/m6/runs/msos3/last.pt" --out models/msos.onnx --data-seed 2,4,12,14
 
 $py scripts/export_onnx.py --checkpoint "$work/r2/runs/refine/last.pt" --out models/refine.onnx --data-seed 4,14
 $py scripts/export_onnx.py --checkpoint "$work/t12/runs/nocs_ft/last.pt" --out models/nocs.onnx --data-seed 2,4,12,14

@@ -160,48 +160,68 @@ class FlipAugment(unittest.TestCase):
             self.assertIn("--flip-augment: only for --model msos, or msos2 with --nocs-weight 0", out.stderr)
 
 
-class InitFromOnnx(unittest.TestCase):
+def export(tmp: pathlib.Path, name: str, net, model_name: str, meta: dict, check: bool = True) -> subprocess.CompletedProcess:
+    """Saves `net` as a train.py checkpoint `tmp/NAME.pt` and exports it to `tmp/NAME.onnx`."""
+    torch.save({"model": net.state_dict(), "meta": meta, "model_name": model_name, "seed": 0, "epoch": 1}, tmp / f"{name}.pt")
+    return subprocess.run([sys.executable, str(SCRIPTS / "export_onnx.py"), "--checkpoint", str(tmp / f"{name}.pt"),
+                           "--out", str(tmp / f"{name}.onnx")], check=check, capture_output=True, text=True)
+
+
+class Exports(unittest.TestCase):
+    """A msos/2 network (torch seed 5) exported, in a temporary folder."""
+
+    def setUp(self):
+        self._dir = tempfile.TemporaryDirectory()
+        torch.manual_seed(5)
+        self.tmp, self.net = pathlib.Path(self._dir.name), nets.MsosNetV2(CROP, 32)
+
+    def tearDown(self):
+        self._dir.cleanup()
+
     def test_a_folded_export_imports_to_the_same_function_and_a_wrong_one_is_refused(self):
-        with tempfile.TemporaryDirectory() as tmp:
-            tmp = pathlib.Path(tmp)
-            torch.manual_seed(5)
-            net = nets.MsosNetV2(CROP, 32)
-            # Batch statistics and affine maps far from a fresh network's, so a lost fold shows.
-            for m in net.modules():
-                if isinstance(m, (torch.nn.BatchNorm2d, torch.nn.BatchNorm3d)):
-                    m.running_mean.uniform_(-0.5, 0.5)
-                    m.running_var.uniform_(0.2, 3.0)
-                    m.weight.data.uniform_(0.5, 1.5)
-                    m.bias.data.uniform_(-0.3, 0.3)
-            meta = {"crop_size": CROP, "voxel_size": 32, "data_seed": 0}
-            torch.save({"model": net.state_dict(), "meta": meta, "model_name": "msos2", "seed": 0, "epoch": 1}, tmp / "ckpt.pt")
-            onnx_path = tmp / "msos.onnx"
-            subprocess.run([sys.executable, str(SCRIPTS / "export_onnx.py"), "--checkpoint", str(tmp / "ckpt.pt"),
-                            "--out", str(onnx_path)], check=True, capture_output=True)
+        tmp, net = self.tmp, self.net
+        # Batch statistics and affine maps far from a fresh network's, so a lost fold shows.
+        for m in net.modules():
+            if isinstance(m, (torch.nn.BatchNorm2d, torch.nn.BatchNorm3d)):
+                m.running_mean.uniform_(-0.5, 0.5)
+                m.running_var.uniform_(0.2, 3.0)
+                m.weight.data.uniform_(0.5, 1.5)
+                m.bias.data.uniform_(-0.3, 0.3)
+        export(tmp, "msos", net, "msos2", {"crop_size": CROP, "voxel_size": 32, "data_seed": 0})
+        onnx_path = tmp / "msos.onnx"
 
-            torch.manual_seed(6)
-            fresh = nets.MsosNetV2(CROP, 32)
-            rows = {"input": torch.randn(64, 4, CROP, CROP)}
-            check = train.init_from_onnx(fresh, "msos2", onnx_path, lambda idx: {"input": rows["input"][idx]}, 64)
-            # 20 encoder convolutions, the voxel head's reduce and the depth head's first layer.
-            self.assertEqual(check["folded_pairs"], 22)
-            x = torch.randn(8, 4, CROP, CROP)
-            net.eval()
-            fresh.eval()
-            with torch.no_grad():
-                want, got = net(x)[:3], fresh(x)[:3]
-            for w, g in zip(want, got):
-                self.assertLess(float((w - g).abs().max() / w.abs().max()), 1e-4)
+        torch.manual_seed(6)
+        fresh = nets.MsosNetV2(CROP, 32)
+        rows = {"input": torch.randn(64, 4, CROP, CROP)}
+        check = train.init_from_onnx(fresh, "msos2", onnx_path, lambda idx: {"input": rows["input"][idx]}, 64)
+        # 20 encoder convolutions, the voxel head's reduce and the depth head's first layer.
+        self.assertEqual(check["folded_pairs"], 22)
+        x = torch.randn(8, 4, CROP, CROP)
+        net.eval()
+        fresh.eval()
+        with torch.no_grad():
+            want, got = net(x)[:3], fresh(x)[:3]
+        for w, g in zip(want, got):
+            self.assertLess(float((w - g).abs().max() / w.abs().max()), 1e-4)
 
-            # A NOCS network's export does not line up with msos/2's convolutions.
-            nocs = nets.NocsNet()
-            torch.save({"model": nocs.state_dict(), "meta": {"crop_size": CROP}, "model_name": "nocs", "seed": 0, "epoch": 1},
-                       tmp / "nocs.pt")
-            subprocess.run([sys.executable, str(SCRIPTS / "export_onnx.py"), "--checkpoint", str(tmp / "nocs.pt"),
-                            "--out", str(tmp / "nocs.onnx")], check=True, capture_output=True)
-            with self.assertRaises(SystemExit):
-                train.init_from_onnx(nets.MsosNetV2(CROP, 32), "msos2", tmp / "nocs.onnx",
-                                     lambda idx: {"input": rows["input"][idx]}, 64)
+        # A NOCS network's export does not line up with msos/2's convolutions.
+        export(tmp, "nocs", nets.NocsNet(), "nocs", {"crop_size": CROP})
+        with self.assertRaises(SystemExit):
+            train.init_from_onnx(nets.MsosNetV2(CROP, 32), "msos2", tmp / "nocs.onnx",
+                                 lambda idx: {"input": rows["input"][idx]}, 64)
+
+    def test_ray_frame_targets_export_as_msos_3_and_only_for_msos2(self):
+        import onnx
+        tmp, net = self.tmp, self.net
+        contracts = {}
+        for frame in ["camera", "ray"]:
+            export(tmp, frame, net, "msos2", {"crop_size": CROP, "voxel_size": 32, "data_seed": 0, "voxel_frame": frame})
+            props = {p.key: p.value for p in onnx.load(str(tmp / f"{frame}.onnx")).metadata_props}
+            contracts[frame] = props["msos.contract"]
+        self.assertEqual(contracts, {"camera": "msos/2", "ray": "msos/3"})
+        out = export(tmp, "nocs", nets.NocsNet(), "nocs", {"crop_size": CROP, "voxel_frame": "ray"}, check=False)
+        self.assertNotEqual(out.returncode, 0)
+        self.assertIn("ray-frame voxels are a msos/3 (--model msos2) contract, not nocs's", out.stderr)
 
 
 if __name__ == "__main__":

@@ -28,6 +28,7 @@ use crate::pipeline::refine::CropProjection;
 use crate::geometry::shape::{shape_metrics, ShapeMetricsConfig};
 use rand::SeedableRng;
 use crate::pipeline::models::default_models_dir;
+use crate::pipeline::real_photos::{check_annotated_photos, AnnotatedCheckConfig, AnnotatedObject};
 use crate::pipeline::predict::{DetectorChoice, LoadedModels, ModelsRequest};
 use crate::pipeline::runtime::{Device, RuntimeConfig};
 use crate::pipeline::targets::{depth_from_z_noce, mesh_in_view, radius_from_r_norm};
@@ -43,7 +44,10 @@ use crate::pipeline::training::{instance_sample, nocs_target, InstanceSample, Sa
 /// With --negatives and --positives the detector is also run on real photographs: a folder of
 /// photos that show none of the six classes (detections per photo, each one false) and a COCO
 /// annotation file of hand-drawn objects (recall at mask IoU 0.5 and the mean best IoU; the
-/// images are found by file_name next to the file).
+/// images are found by file_name next to the file). Without --detector-only the whole pipeline
+/// also runs on the positives' hand-drawn masks: each object's metric size against its category's
+/// real range, and its up axis against the view elevation read off the photo (an image entry's
+/// "msos_view_elevation_deg": {"<annotation id>": degrees}; 0 = from the side, 90 = from above).
 ///
 /// Examples:
 ///   msos check-models data/synth_val --split val --json val_metrics.json
@@ -96,7 +100,9 @@ pub struct CheckModelsArgs {
     /// A folder of real photographs with none of the six classes (JPEG/PNG).
     #[arg(long, value_name = "DIR")]
     pub negatives: Option<PathBuf>,
-    /// A COCO annotation file of real photographs' objects (images next to it, by file_name).
+    /// A COCO annotation file of real photographs' objects (images next to it, by file_name):
+    /// the detector's recall on them and, without --detector-only, the pipeline's sizes and up
+    /// axes on their masks.
     #[arg(long, value_name = "FILE")]
     pub positives: Option<PathBuf>,
 }
@@ -138,6 +144,10 @@ struct Figures {
     detector_calibration: Vec<CalibrationBin>,
     /// The detector on real photographs (--negatives, --positives).
     real_photos: Option<RealPhotoFigures>,
+    /// The pipeline on --positives' hand-drawn masks: metric size against the category's real
+    /// range, up axis against the view elevation read off the photo.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    real_positive_objects: Vec<AnnotatedObject>,
 }
 
 #[derive(Debug, Default, serde::Serialize)]
@@ -275,7 +285,7 @@ pub fn run(args: CheckModelsArgs) -> anyhow::Result<super::ExitCode> {
     if frames.is_empty() {
         bail!("no frames in {}", spec.split_dir.display());
     }
-    let config = SampleConfig { crop: CropConfig::new(msos.crop_size()), voxel_size: msos.voxel_size(), min_pixels: 150 };
+    let config = SampleConfig { crop: CropConfig::new(msos.crop_size()), voxel_size: msos.voxel_size(), min_pixels: 150, voxel_frame: msos.voxel_frame() };
     let options = ReadOptions { coord: true, depth: DepthChoice::Skip, gt: GtChoice::Required };
 
     let mut figures = Figures { frames: frames.len(), ..Figures::default() };
@@ -343,7 +353,9 @@ pub fn run(args: CheckModelsArgs) -> anyhow::Result<super::ExitCode> {
                 // predicted r_norm's crop projection.
                 match mesh_from_voxel_logits(&out.voxel_logits, msos.voxel_size(), &ShapeConfig::default()) {
                     Err(_) => figures.empty_shapes += 1,
-                    Ok(shape) => {
+                    Ok(mut shape) => {
+                        // A ray-frame mesh in camera axes, as `msos predict` turns it.
+                        shape.mesh_in_view = msos.voxel_frame().mesh_to_view(&shape.mesh_in_view, &sample.window.center_px, &frame.intrinsics)?;
                         let projection = CropProjection::new(&sample.window, &frame.intrinsics, out.r_norm).context("crop projection")?;
                         let mesh = refine.refine(refine_input.as_deref().unwrap_or(&sample.input), &shape.mesh_in_view, &projection)?;
                         let size = crate::geometry::ImageSize::new(frame.color.width(), frame.color.height());
@@ -388,6 +400,10 @@ pub fn run(args: CheckModelsArgs) -> anyhow::Result<super::ExitCode> {
     print_detector_figures(&figures);
     figures.real_photos = real_photo_figures(&args, detector)?;
     print_real_photos(figures.real_photos.as_ref());
+    if let Some(file) = &args.positives {
+        let config = AnnotatedCheckConfig { seed: 0, mirror_tta: args.mirror_tta };
+        figures.real_positive_objects = check_annotated_photos(&models, file, &config)?;
+    }
     println!("| depth Z relative error ({} crops) | {} |", figures.evaluated_instances, show(&figures.depth_rel_error));
     println!("| radius R relative error | {} |", show(&figures.radius_rel_error));
     println!("| radius R relative error after the lift's box fit ({} crops) | {} |", lifted_r_err.len(), show(&figures.lifted_radius_rel_error));
@@ -404,6 +420,7 @@ pub fn run(args: CheckModelsArgs) -> anyhow::Result<super::ExitCode> {
         figures.normal_consistency_cubified_mean, figures.normal_consistency_refined_mean
     );
     println!("| NOCS error, symmetry-aware (mean) | {:.4} |", figures.nocs_error_mean);
+    print_real_positive_objects(&figures.real_positive_objects);
     if let Some(path) = &args.json {
         write_atomic(path, serde_json::to_string_pretty(&figures)?.as_bytes()).with_context(|| format!("writing {}", path.display()))?;
     }
@@ -522,6 +539,40 @@ fn print_real_photos(fig: Option<&RealPhotoFigures>) {
             fig.positive_objects, fig.positive_photos, fig.positive_detections, fig.positive_recall_at_iou50, fig.positive_precision_at_iou50
         );
         println!("| real positives: mean best mask IoU | {:.3} |", fig.positive_mean_best_mask_iou);
+    }
+}
+
+/// The pipeline on the hand-drawn real objects: one table row per object.
+fn print_real_positive_objects(objects: &[AnnotatedObject]) {
+    if objects.is_empty() {
+        return;
+    }
+    let in_range = objects.iter().filter(|o| o.in_range == Some(true)).count();
+    let judged: Vec<f64> = objects.iter().filter_map(|o| o.upright.map(|u| u.angle_to_up_deg)).collect();
+    println!(
+        "\nReal photographs, hand-drawn masks (RGB; intrinsics from EXIF or the guess): {in_range} of {} sizes in the category's real range, {} of {} up axes within 20° of the up read off the photo\n",
+        objects.len(),
+        judged.iter().filter(|a| **a <= 20.0).count(),
+        judged.len()
+    );
+    println!("| photo | class | status | measure | predicted | real range | view elevation: read / predicted | angle to up | roll |\n|---|---|---|---|---|---|---|---|---|");
+    for o in objects {
+        let mm = |m: f64| format!("{:.0} mm", m * 1e3);
+        let (read, predicted, angle, roll) = match (o.view_elevation_deg, o.upright) {
+            (Some(e), Some(u)) => (format!("{e:.0}°"), format!("{:.0}°", u.elevation_deg), format!("{:.1}°", u.angle_to_up_deg), format!("{:+.1}°", u.roll_deg)),
+            (Some(e), None) => (format!("{e:.0}°"), "n/a".to_owned(), "n/a".to_owned(), "n/a".to_owned()),
+            _ => ("n/a".to_owned(), "n/a".to_owned(), "n/a".to_owned(), "n/a".to_owned()),
+        };
+        println!(
+            "| {} | {} | {} | {} | {} | {}–{} | {read} / {predicted} | {angle} | {roll} |",
+            o.file_name,
+            o.category,
+            o.status,
+            o.measure,
+            o.measure_m.map_or("n/a".to_owned(), mm),
+            mm(o.range_m[0]),
+            mm(o.range_m[1]),
+        );
     }
 }
 

@@ -18,6 +18,7 @@ use crate::pipeline::crop::{CropConfig, INPUT_CHANNELS, RGB_MEAN, RGB_STD};
 use crate::pipeline::models::msos::MsosModel;
 use crate::pipeline::predict::shape::ShapeConfig;
 use crate::pipeline::runtime::{Device, Runtime, RuntimeConfig};
+use crate::pipeline::targets::VoxelFrame;
 use crate::pipeline::training::{
     detector_sample, detector_sample_v2, instance_sample, predicted_refine_sample, DetectorSample, DetectorSampleV2, InstanceSample, SampleConfig, Skip, MAX_DETECTOR_INSTANCES,
 };
@@ -32,7 +33,7 @@ use crate::pipeline::training::{
 /// Per GT instance (MSOS and NOCS networks), `crops_NNNN.safetensors` holds: `input`
 /// f32 [N,4,P,P] (the exact inference crop), `class_id` i64 [N], `handle_visible` u8 [N] (the
 /// GT's handle_visibility: 0 for a mug whose handle is hidden), `voxels` u8 [N,V,V,V]
-/// (normalised view frame), `z_noce` f32 [N], `r_norm` f32 [N], `nocs` u8 [N,3,P,P] (NOCS
+/// (normalised view frame, in camera axes or with --voxel-frame ray the ray frame), `z_noce` f32 [N], `r_norm` f32 [N], `nocs` u8 [N,3,P,P] (NOCS
 /// colour × 255), `nocs_valid` u8 [N,P,P], and `depth_m`, `radius_m`, `tau`, `focal_px` f32 [N]
 /// for evaluation. `refine_NNNN.safetensors`, row for row with the crops shard, holds the
 /// refinement stage's coarse meshes (cubified from the GT voxels, or with --coarse-from from an
@@ -101,9 +102,30 @@ pub struct CropsArgs {
     /// grid must be --voxels.
     #[arg(long, value_name = "MSOS_ONNX")]
     pub coarse_from: Option<PathBuf>,
+    /// The axes of the voxel targets: `camera` (msos/2 networks) or `ray` (msos/3: turned to
+    /// face the ray through the crop window's centre, src/pipeline/targets.rs). The refinement
+    /// shards stay in camera axes either way.
+    #[arg(long, value_enum, default_value = "camera")]
+    pub voxel_frame: VoxelFrameArg,
     /// ONNX Runtime library (file or folder) for --coarse-from; default as msos predict finds it.
     #[arg(long, value_name = "PATH")]
     pub ort_lib: Option<PathBuf>,
+}
+
+/// `--voxel-frame`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum VoxelFrameArg {
+    Camera,
+    Ray,
+}
+
+impl From<VoxelFrameArg> for VoxelFrame {
+    fn from(arg: VoxelFrameArg) -> Self {
+        match arg {
+            VoxelFrameArg::Camera => VoxelFrame::Camera,
+            VoxelFrameArg::Ray => VoxelFrame::Ray,
+        }
+    }
 }
 
 /// Which detector samples `msos crops` writes.
@@ -131,7 +153,7 @@ pub fn run(args: CropsArgs) -> anyhow::Result<super::ExitCode> {
         bail!("no frames in {}", spec.split_dir.display());
     }
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
-    let config = SampleConfig { crop: CropConfig::new(args.size), voxel_size: args.voxels, min_pixels: args.min_pixels };
+    let config = SampleConfig { crop: CropConfig::new(args.size), voxel_size: args.voxels, min_pixels: args.min_pixels, voxel_frame: args.voxel_frame.into() };
     let options = ReadOptions { coord: !args.no_instances, depth: DepthChoice::Skip, gt: GtChoice::Required };
 
     let coarse_model = match &args.coarse_from {
@@ -223,6 +245,7 @@ pub fn run(args: CropsArgs) -> anyhow::Result<super::ExitCode> {
         "crop_size": args.size,
         "crop_margin": config.crop.margin,
         "voxel_size": args.voxels,
+        "voxel_frame": config.voxel_frame.name(),
         "rgb_mean": RGB_MEAN,
         "rgb_std": RGB_STD,
         "image_width": det_w,

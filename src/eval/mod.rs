@@ -20,6 +20,7 @@ pub mod object_metrics;
 pub mod plot;
 pub mod record;
 pub mod report;
+pub mod upright;
 
 pub use error::EvalError;
 pub use metrics::{EvalResult, evaluate};

@@ -154,11 +154,42 @@ impl Intrinsics {
             depth_m,
         )
     }
+
+    /// The rotation taking the optical axis (+z) to the ray through `pixel`, the smallest one
+    /// (about `z × ray`): camera axes turned by it face an object on that ray as the camera's own
+    /// axes face an object on the optical axis.
+    pub fn camera_from_ray(&self, pixel: &Point2<f64>) -> nalgebra::Rotation3<f64> {
+        let ray = self.back_project(pixel, 1.0).coords;
+        // The ray's z is 1, so it is never opposite to +z.
+        nalgebra::Rotation3::rotation_between(&nalgebra::Vector3::z(), &ray).expect("a ray in front of the camera")
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_ray_rotation_turns_the_optical_axis_onto_the_pixels_ray_and_mirrors_with_it() {
+        use nalgebra::{Matrix3, Vector3};
+        let k = Intrinsics::real275();
+        let centre = Point2::new(k.cx(), k.cy());
+        assert!((k.camera_from_ray(&centre).into_inner() - Matrix3::identity()).norm() < 1e-12);
+        let mirror = Matrix3::from_diagonal(&Vector3::new(-1.0, 1.0, 1.0));
+        for (u, v) in [(10.0, 20.0), (600.0, 400.0), (320.0, 30.0), (0.0, 240.0)] {
+            let pixel = Point2::new(u, v);
+            let r = k.camera_from_ray(&pixel);
+            let ray = k.back_project(&pixel, 1.0).coords.normalize();
+            assert!((r * Vector3::z() - ray).norm() < 1e-12);
+            // The smallest rotation: about z × ray, which it leaves in place.
+            let axis = Vector3::z().cross(&ray).normalize();
+            assert!((r * axis - axis).norm() < 1e-12);
+            // The pixel mirrored about the principal point's column gets the mirrored rotation
+            // (what keeps mirror augmentation exact for ray-frame voxels).
+            let mirrored = Point2::new(2.0 * k.cx() - u, v);
+            assert!((k.camera_from_ray(&mirrored).into_inner() - mirror * r.into_inner() * mirror).norm() < 1e-12);
+        }
+    }
 
     #[test]
     fn project_back_project_round_trip() {

@@ -43,6 +43,10 @@ pub enum PipelineError {
     /// message names the file or flag (and carries the cause's sources).
     #[error("{0}")]
     Batch(String),
+    /// The real-photograph check (`msos check-models --positives`): an annotation file or photo
+    /// that cannot be read or used; the message names the file.
+    #[error("{0}")]
+    Annotated(String),
     /// The disk (or quota) that holds the outputs is full: a batch run stops rather than fail
     /// every frame after it; the message says what was written and how to go on.
     #[error("{0}")]

@@ -13,6 +13,7 @@ pub mod detector;
 pub mod error;
 pub mod models;
 pub mod predict;
+pub mod real_photos;
 pub mod refine;
 pub mod runtime;
 pub mod targets;

@@ -16,10 +16,65 @@
 //!   by `s`: a point of the NOCS object frame maps by the rotation of `camera_from_object` only.
 //!   Voxel targets and predicted meshes live here, on a grid over `[-0.5, 0.5]³`.
 //!   Voxel `(x, y, z)` of an `n³` grid is stored at index `(z·n + y)·n + x`.
+//! * **Voxel frame** ([`VoxelFrame`]): the axes of the MSOS voxel grid. `msos/1` and `msos/2`
+//!   networks predict in the view frame's camera axes. A crop does not show where in the image
+//!   it was cut, so the part of such a target that depends on the object's ray (an object off
+//!   the image centre by θ is seen turned by θ) cannot be predicted; a `msos/3` network
+//!   predicts in the **ray frame**: the view frame turned by the smallest rotation taking the
+//!   optical axis to the ray through the crop window's centre
+//!   ([`Intrinsics::camera_from_ray`]), in which the object looks as it would straight ahead.
+//!   Everything downstream (refinement, lifting, rendering) works in camera axes: a ray-frame
+//!   mesh is turned into them right after cubifying ([`VoxelFrame::view_from_voxels`]).
 
-use nalgebra::{Point3, Rotation3, Similarity3};
+use nalgebra::{Point2, Point3, Rotation3, Similarity3};
 
 use crate::geometry::{GeometryError, Intrinsics, TriMesh};
+
+/// The axes of the MSOS voxel grid (module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum VoxelFrame {
+    /// The camera's axes (`msos/1`, `msos/2`).
+    #[default]
+    Camera,
+    /// Turned to face the crop window's centre ray (`msos/3`).
+    Ray,
+}
+
+impl VoxelFrame {
+    /// Lower-case name, as `msos crops` records it (`camera`, `ray`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Camera => "camera",
+            Self::Ray => "ray",
+        }
+    }
+
+    /// The rotation from this grid's axes to the view frame's (camera axes) for the crop window
+    /// centred at `window_center_px`: the identity for [`VoxelFrame::Camera`].
+    pub fn view_from_voxels(self, window_center_px: &Point2<f64>, intrinsics: &Intrinsics) -> Rotation3<f64> {
+        match self {
+            Self::Camera => Rotation3::identity(),
+            Self::Ray => intrinsics.camera_from_ray(window_center_px),
+        }
+    }
+
+    /// A mesh of the grid's axes in the view frame (unchanged for [`VoxelFrame::Camera`]).
+    pub fn mesh_to_view(self, mesh: &TriMesh, window_center_px: &Point2<f64>, intrinsics: &Intrinsics) -> Result<TriMesh, GeometryError> {
+        match self {
+            Self::Camera => Ok(mesh.clone()),
+            Self::Ray => {
+                let rotation = self.view_from_voxels(window_center_px, intrinsics);
+                mesh.map_positions(|p| rotation * p)
+            }
+        }
+    }
+
+    /// A view-frame mesh in the grid's axes (where its voxel target is cut).
+    pub fn mesh_from_view(self, mesh: &TriMesh, window_center_px: &Point2<f64>, intrinsics: &Intrinsics) -> Result<TriMesh, GeometryError> {
+        let rotation = self.view_from_voxels(window_center_px, intrinsics).inverse();
+        mesh.map_positions(|p| rotation * p)
+    }
+}
 
 /// The focal length used by the NOCE depth: `(fx + fy) / 2`, in pixels.
 pub fn focal_px(intrinsics: &Intrinsics) -> f64 {
@@ -79,6 +134,30 @@ pub fn camera_from_view_point(point_in_view: &Point3<f64>, center_in_camera: &Po
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_ray_frame_mesh_turns_into_camera_axes_and_back() {
+        let k = Intrinsics::real275();
+        let mesh = TriMesh::new(
+            vec![Point3::new(0.3, 0.0, 0.0), Point3::new(0.0, 0.2, 0.0), Point3::new(0.0, 0.0, -0.1), Point3::new(0.1, 0.1, 0.1)],
+            vec![[0, 1, 2], [0, 1, 3]],
+        )
+        .unwrap();
+        let corner = Point2::new(40.0, 30.0);
+        let same = VoxelFrame::Camera.mesh_to_view(&mesh, &corner, &k).unwrap();
+        assert_eq!(same, mesh);
+        let in_view = VoxelFrame::Ray.mesh_to_view(&mesh, &corner, &k).unwrap();
+        let rotation = k.camera_from_ray(&corner);
+        for (a, b) in in_view.positions().iter().zip(mesh.positions()) {
+            assert!((a - rotation * b).norm() < 1e-12);
+        }
+        // An object in the top-left corner faces the camera turned: its +z axis points along the ray.
+        assert!((in_view.positions()[2] - mesh.positions()[2]).norm() > 1e-3);
+        let back = VoxelFrame::Ray.mesh_from_view(&in_view, &corner, &k).unwrap();
+        for (a, b) in back.positions().iter().zip(mesh.positions()) {
+            assert!((a - b).norm() < 1e-12);
+        }
+    }
 
     #[test]
     fn noce_depth_and_radius_round_trip() {

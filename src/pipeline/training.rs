@@ -36,7 +36,7 @@ use super::models::CropInput;
 use super::models::msos::MsosModel;
 use super::predict::shape::{mesh_from_occupancy, mesh_from_voxel_logits, ShapeConfig};
 use super::refine::{mesh_edges, CropProjection};
-use super::targets::{focal_px, mesh_in_view, r_norm, z_noce};
+use super::targets::{focal_px, mesh_in_view, r_norm, z_noce, VoxelFrame};
 
 /// Surface points sampled per mesh to mark the voxels the surface passes through.
 pub const SURFACE_SAMPLES: usize = 40_000;
@@ -52,6 +52,9 @@ pub struct SampleConfig {
     pub voxel_size: usize,
     /// Instances with fewer mask pixels are skipped (too small to learn from).
     pub min_pixels: usize,
+    /// The axes of the voxel targets ([`VoxelFrame`]); the refinement samples stay in camera
+    /// axes whatever this is.
+    pub voxel_frame: VoxelFrame,
 }
 
 /// One training sample of the MSOS and NOCS networks.
@@ -130,10 +133,21 @@ pub fn instance_sample(frame: &Frame, instance: &FrameInstance, mesh_in_object: 
 
     let mesh_in_view = mesh_in_view(mesh_in_object, &pose).map_err(|err| invalid(format!("instance {}: mesh: {err}", instance.instance_id)))?;
     let grid = VoxelGrid::unit_cube(config.voxel_size).map_err(|err| invalid(err.to_string()))?;
-    let mut voxels = voxelize(&mesh_in_view, grid).map_err(|err| invalid(format!("instance {}: voxelize: {err}", instance.instance_id)))?;
-    mark_surface_voxels(&mesh_in_view, &mut voxels).map_err(|err| invalid(format!("instance {}: surface voxels: {err}", instance.instance_id)))?;
+    let voxelized = |mesh: &TriMesh| -> Result<VoxelGrid, PipelineError> {
+        let mut voxels = voxelize(mesh, grid.clone()).map_err(|err| invalid(format!("instance {}: voxelize: {err}", instance.instance_id)))?;
+        mark_surface_voxels(mesh, &mut voxels).map_err(|err| invalid(format!("instance {}: surface voxels: {err}", instance.instance_id)))?;
+        Ok(voxels)
+    };
+    let view_voxels = voxelized(&mesh_in_view)?;
+    let voxels = match config.voxel_frame {
+        VoxelFrame::Camera => view_voxels.clone(),
+        VoxelFrame::Ray => {
+            let mesh = config.voxel_frame.mesh_from_view(&mesh_in_view, &crop.window.center_px, &frame.intrinsics).map_err(|err| invalid(format!("instance {}: mesh: {err}", instance.instance_id)))?;
+            voxelized(&mesh)?
+        }
+    };
 
-    let occupancy = voxels.occupancy().to_vec();
+    let occupancy = view_voxels.occupancy().to_vec();
     let refine = refine_sample(&mesh_in_view, occupancy, config.voxel_size, &crop.window, &frame.intrinsics, radius_m / depth_m)
         .map_err(|problem| invalid(format!("instance {}: refinement sample: {problem}", instance.instance_id)))?;
 
@@ -246,7 +260,10 @@ pub fn predicted_refine_sample(
     let input = CropInput { input: &own.input, category: instance.category, focal_px: focal, window_side_px: own.window.side_px };
     let prediction = msos.predict(&[input])?.remove(0);
     let coarse = match mesh_from_voxel_logits(&prediction.voxel_logits, msos.voxel_size(), shape) {
-        Ok(result) => result.mesh_in_view,
+        Ok(result) => msos
+            .voxel_frame()
+            .mesh_to_view(&result.mesh_in_view, &own.window.center_px, &frame.intrinsics)
+            .map_err(|err| invalid(format!("instance {}: predicted mesh: {err}", instance.instance_id)))?,
         Err(reason) => return Ok(Err(PredictedSkip::NoShape(reason))),
     };
     let Some(projection) = CropProjection::new(&sample.window, &frame.intrinsics, prediction.r_norm) else {

@@ -182,3 +182,37 @@ fn example_scene_poses_are_close_to_its_ground_truth() {
         assert!(deg <= mean_deg && cm <= mean_cm, "{mode} mean: {deg:.1}° {cm:.1} cm, bounds {mean_deg}° {mean_cm} cm");
     }
 }
+
+/// Up axes within this angle of the up read off the photo count as upright (issue 12's bar).
+const UPRIGHT_DEG: f64 = 20.0;
+
+/// The shipped models on the real photographs with hand-drawn masks
+/// (`tests/data/photos/positives`, RGB, intrinsics from EXIF or the guess): every object gets a
+/// metric size within its category's real range, none is tilted about its viewing ray by more
+/// than 15°, none stands more than 40° off the up read off the photo, and at least 2 of the 4 are
+/// within [`UPRIGHT_DEG`]. The shipped models give 273 mm (the wine bottle's height; real ~300),
+/// 172 mm (the bowl's rim), 128 mm (the mug's height), 111 mm (the SLR's width), up axes 3.2°,
+/// 36.5° (the bowl, seen from nearly straight above, is taken as seen from 39°), 20.6° and 6.3°
+/// off, rolls within 10° (`models/README.md`, "Real photographs").
+#[test]
+fn real_photographs_get_real_sizes_and_mostly_upright_poses() {
+    use msos::pipeline::predict::{DetectorChoice, LoadedModels, ModelsRequest};
+    use msos::pipeline::real_photos::{check_annotated_photos, AnnotatedCheckConfig};
+    use msos::pipeline::runtime::RuntimeConfig;
+
+    let dir = shipped_models_dir();
+    let runtime = RuntimeConfig::default();
+    let models = LoadedModels::load(&ModelsRequest { runtime: &runtime, dir: &dir, refine: true, detector: DetectorChoice::new(false, None) }).unwrap();
+    let file = crate::common::data_path(&["photos", "positives", "annotations.json"]);
+    let objects = check_annotated_photos(&models, &file, &AnnotatedCheckConfig::default()).unwrap();
+    assert_eq!(objects.len(), 4);
+    for o in &objects {
+        println!("{} {}: {} {:?} m in {:?}, {:?}", o.file_name, o.category, o.measure, o.measure_m, o.range_m, o.upright);
+        assert!(o.is_ok(), "{o:?}");
+        assert_eq!(o.in_range, Some(true), "{} {}: {} {:?} m outside {:?}", o.file_name, o.category, o.measure, o.measure_m, o.range_m);
+        let upright = o.upright.unwrap_or_else(|| panic!("{}: no upright figures", o.file_name));
+        assert!(upright.roll_deg.abs() <= 15.0 && upright.angle_to_up_deg <= 40.0, "{}: {upright:?}", o.file_name);
+    }
+    let upright = objects.iter().filter(|o| o.upright.is_some_and(|u| u.angle_to_up_deg <= UPRIGHT_DEG)).count();
+    assert!(upright >= 2, "{upright} of 4 up axes within {UPRIGHT_DEG}°: {objects:#?}");
+}

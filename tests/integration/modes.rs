@@ -243,3 +243,69 @@ fn predict_cli_oracle_gives_the_gt_pose_and_records_the_modes() {
         assert!(err.contains(needle), "{args:?}: {err}");
     }
 }
+
+/// Chamfer distance (squared, normalised view frame) between two meshes, seeded.
+fn chamfer(a: &msos::geometry::TriMesh, b: &msos::geometry::TriMesh) -> f64 {
+    use msos::geometry::shape::{shape_metrics, ShapeMetricsConfig};
+    use rand::SeedableRng;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    shape_metrics(a, b, &ShapeMetricsConfig { samples: 4000 }, &mut rng).unwrap().chamfer
+}
+
+/// Ray-frame voxels (msos/3) round trip: GT voxels cut in the ray frame and read by the pipeline
+/// in the ray frame give meshes close to the GT mesh in camera axes; read as camera-axes voxels
+/// they are farther from it, the more so the farther the object is off the image centre. And
+/// the ray-frame mesh is exactly the camera-frame one turned by the window centre's ray rotation.
+#[test]
+fn ray_frame_voxels_are_turned_into_camera_axes_as_their_targets_were_cut() {
+    use msos::dataset::obj_models::read_model_mesh;
+    use msos::pipeline::targets::{mesh_in_view, VoxelFrame};
+    use msos::pipeline::training::{instance_sample, SampleConfig};
+
+    let (dir, frames) = synth_frames(4, 1, 21);
+    let spec = DatasetSpec::synth(dir.path(), "val").unwrap();
+    let camera = PredictConfig { refine_mesh: false, ..PredictConfig::new(CROP, 7) };
+    let ray = PredictConfig { voxel_frame: VoxelFrame::Ray, ..camera };
+    let samples = SampleConfig { crop: camera.crop, voxel_size: VOXELS, min_pixels: 0, voxel_frame: VoxelFrame::Ray };
+    // (degrees off the centre, chamfer read in the ray frame, chamfer read as camera axes)
+    let mut rows = Vec::new();
+    for frame in &frames {
+        let detections = gt_detections(frame);
+        let mut gt_meshes = Vec::new();
+        let outputs = frame
+            .instances
+            .iter()
+            .map(|instance| {
+                let mesh = read_model_mesh(&spec, instance).unwrap();
+                let sample = instance_sample(frame, instance, &mesh, &samples).unwrap().unwrap();
+                gt_meshes.push(mesh_in_view(&mesh, &instance.gt.unwrap().camera_from_object().unwrap()).unwrap());
+                let logits = sample.voxels.iter().map(|&v| if v > 0 { 4.0 } else { -4.0 }).collect();
+                MsosOutput { voxel_logits: logits, z_noce: f64::from(sample.z_noce), r_norm: f64::from(sample.r_norm) }
+            })
+            .collect();
+        // The ball's stand-in with the GT voxels as its answers.
+        let networks = BallNetworks { outputs, nocs_allowed: true };
+        let run = |config: &PredictConfig| predict_image(&networks, &frame.color, &frame.intrinsics, &detections, &[], &PredictModes::default(), config).unwrap();
+        let (as_ray, as_camera) = (run(&ray), run(&camera));
+        for ((r, c), gt) in as_ray.objects.iter().zip(&as_camera.objects).zip(&gt_meshes) {
+            let (r_mesh, c_mesh) = (&r.shape.as_ref().unwrap().mesh_in_view, &c.shape.as_ref().unwrap().mesh_in_view);
+            let turn = frame.intrinsics.camera_from_ray(&r.window.unwrap().center_px);
+            for (a, b) in r_mesh.positions().iter().zip(c_mesh.positions()) {
+                assert!((a - turn * b).norm() < 1e-12);
+            }
+            rows.push((turn.angle().to_degrees(), chamfer(r_mesh, gt), chamfer(c_mesh, gt)));
+        }
+    }
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let far: Vec<_> = rows.iter().filter(|r| r.0 > 8.0).collect();
+    let (ray_far, camera_far) = (mean(&far.iter().map(|r| r.1).collect::<Vec<_>>()), mean(&far.iter().map(|r| r.2).collect::<Vec<_>>()));
+    println!("{rows:.4?}\n{} objects more than 8° off the centre: chamfer x1e3 {:.3} (ray frame) vs {:.3} (read as camera axes)", far.len(), 1e3 * ray_far, 1e3 * camera_far);
+    assert!(far.len() >= 5, "only {} objects off the centre: {rows:?}", far.len());
+    assert!(ray_far < 0.8 * camera_far, "ray {ray_far} vs camera {camera_far}");
+    // Near the centre the two readings agree.
+    let near: Vec<_> = rows.iter().filter(|r| r.0 < 4.0).collect();
+    assert!(!near.is_empty(), "{rows:?}");
+    for &&(deg, r, c) in &near {
+        assert!((r - c).abs() <= 0.1 * c, "{deg}°: {r} vs {c}");
+    }
+}

@@ -1,13 +1,14 @@
-//! The two MSOS contracts through the wrapper, on the tiny models of `tests/data/onnx/` whose
+//! The three MSOS contracts through the wrapper, on the tiny models of `tests/data/onnx/` whose
 //! outputs are known in closed form (`scripts/make_test_model.py`): a `msos/2` model's `r_crop`
-//! becomes `r_norm` with the crop's window and focal length; a `msos/1` model still works as
-//! before; any other version is refused by name; and a models folder may hold networks of
-//! different crop sizes.
+//! becomes `r_norm` with the crop's window and focal length, and so does a `msos/3` model's,
+//! whose voxels are in the ray frame; a `msos/1` model still works as before; any other version
+//! is refused by name; and a models folder may hold networks of different crop sizes.
 
 use msos::dataset::Category;
 use msos::pipeline::models::msos::MsosModel;
 use msos::pipeline::models::CropInput;
 use msos::pipeline::predict::{Networks, ShippedNetworks};
+use msos::pipeline::targets::VoxelFrame;
 
 use super::common::{data_path, runtime, shipped_models_dir};
 
@@ -43,6 +44,19 @@ fn a_msos_2_model_gives_r_norm_from_r_crop() {
 }
 
 #[test]
+fn a_msos_3_model_reads_as_msos_2_with_its_voxels_in_the_ray_frame() {
+    let (v3, v2) = (MsosModel::load(runtime(), &tiny(3)).unwrap(), MsosModel::load(runtime(), &tiny(2)).unwrap());
+    assert_eq!((v3.contract_id(), v3.voxel_frame()), ("msos/3", VoxelFrame::Ray));
+    assert_eq!((v2.voxel_frame(), MsosModel::load(runtime(), &tiny(1)).unwrap().voxel_frame()), (VoxelFrame::Camera, VoxelFrame::Camera));
+    let [a, b] = crops();
+    let inputs = [
+        CropInput { input: &a, category: Category::Bottle, focal_px: 600.0, window_side_px: 120.0 },
+        CropInput { input: &b, category: Category::Mug, focal_px: 1500.0, window_side_px: 45.0 },
+    ];
+    assert_eq!(v3.predict(&inputs).unwrap(), v2.predict(&inputs).unwrap());
+}
+
+#[test]
 fn a_msos_1_model_still_works_and_takes_r_norm_as_it_is() {
     let model = MsosModel::load(runtime(), &tiny(1)).unwrap();
     assert_eq!(model.contract_id(), "msos/1");
@@ -54,7 +68,7 @@ fn a_msos_1_model_still_works_and_takes_r_norm_as_it_is() {
 #[test]
 fn another_msos_version_is_refused_naming_the_versions_this_msos_reads() {
     let err = MsosModel::load(runtime(), &tiny(0)).unwrap_err().to_string();
-    for part in ["tiny_msos_v0.onnx", "msos/0", "msos/2 or msos/1"] {
+    for part in ["tiny_msos_v0.onnx", "msos/0", "msos/3 or msos/2 or msos/1"] {
         assert!(err.contains(part), "{err}");
     }
 }

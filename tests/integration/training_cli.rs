@@ -14,7 +14,7 @@ use msos::geometry::voxel::{voxelize, VoxelGrid};
 use msos::geometry::Intrinsics;
 use msos::pipeline::batch::instance_mask;
 use msos::pipeline::crop::{crop_detection, CropConfig, PixelBox};
-use msos::pipeline::targets::{focal_px, mesh_in_view, r_norm, z_noce};
+use msos::pipeline::targets::{focal_px, mesh_in_view, r_norm, z_noce, VoxelFrame};
 use msos::synth::generate::{generate, SynthConfig, SynthStyle};
 use safetensors::SafeTensors;
 
@@ -56,12 +56,13 @@ fn crops_shard_reads_back_as_the_targets_of_its_frames() {
     let tensors = SafeTensors::deserialize(&bytes).unwrap();
     let meta: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("meta.json")).unwrap()).unwrap();
     assert_eq!((meta["frames"].as_u64(), meta["crop_size"].as_u64(), meta["voxel_size"].as_u64()), (Some(2), Some(p as u64), Some(v as u64)));
+    assert_eq!(meta["voxel_frame"].as_str(), Some("camera"));
 
     // What the targets module and the crop code give for each kept GT instance, in frame order.
     let spec = DatasetSpec::synth(&root, "val").unwrap();
     let options = ReadOptions { coord: true, depth: DepthChoice::Skip, gt: GtChoice::Required };
     let config = CropConfig::new(p);
-    let (mut inputs, mut classes, mut voxels, mut handles) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut inputs, mut classes, mut voxels, mut handles, mut ray_voxels) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let (mut z, mut r, mut tau, mut focal, mut depth, mut radius) = (vec![], vec![], vec![], vec![], vec![], vec![]);
     for id in list_frames(&spec).unwrap() {
         let frame = read_frame(&spec, &id, &options).unwrap();
@@ -72,7 +73,10 @@ fn crops_shard_reads_back_as_the_targets_of_its_frames() {
             let pose = instance.gt.unwrap().camera_from_object().unwrap();
             let (depth_m, radius_m, f, t) = (pose.isometry.translation.vector.z, pose.scaling() / 2.0, focal_px(&frame.intrinsics), crop.window.tau());
             let mesh = read_obj_model(&root, "val", &instance.model).unwrap();
-            let grid = voxelize(&mesh_in_view(&mesh, &pose).unwrap(), VoxelGrid::unit_cube(v).unwrap()).unwrap();
+            let in_view = mesh_in_view(&mesh, &pose).unwrap();
+            let grid = voxelize(&in_view, VoxelGrid::unit_cube(v).unwrap()).unwrap();
+            let in_ray = VoxelFrame::Ray.mesh_from_view(&in_view, &crop.window.center_px, &frame.intrinsics).unwrap();
+            ray_voxels.push(voxelize(&in_ray, VoxelGrid::unit_cube(v).unwrap()).unwrap().occupancy().to_vec());
             inputs.extend(crop.input);
             classes.push(i64::from(instance.category.class_id()));
             handles.push(u8::from(instance.gt.unwrap().handle_visible));
@@ -106,6 +110,32 @@ fn crops_shard_reads_back_as_the_targets_of_its_frames() {
         assert!(solid.iter().zip(row).all(|(&s, &o)| !s || o == 1), "instance {k}: a solid voxel is missing");
         assert!(row.iter().filter(|&&o| o == 1).count() >= solid.iter().filter(|&&s| s).count());
     }
+
+    // --voxel-frame ray (msos/3's targets): the same crops, the voxels of the mesh turned into
+    // each window's ray frame, recorded in meta.json.
+    let ray_out = dir.path().join("crops_ray");
+    let run = msos_bin()
+        .arg("crops")
+        .arg(&root)
+        .args(["--split", "val", "--out"])
+        .arg(&ray_out)
+        .args(["--size", &p.to_string(), "--voxels", &v.to_string(), "--detector", "none", "--min-pixels", &min_pixels.to_string(), "--voxel-frame", "ray"])
+        .output()
+        .unwrap();
+    assert_eq!(run.status.code(), Some(0), "{}", text(&run));
+    let ray_meta: serde_json::Value = serde_json::from_slice(&std::fs::read(ray_out.join("meta.json")).unwrap()).unwrap();
+    assert_eq!(ray_meta["voxel_frame"].as_str(), Some("ray"));
+    let bytes = std::fs::read(ray_out.join("crops_0000.safetensors")).unwrap();
+    let ray_tensors = SafeTensors::deserialize(&bytes).unwrap();
+    assert_eq!(f32s(&ray_tensors, "input"), inputs);
+    let ray_shard = ray_tensors.tensor("voxels").unwrap().data();
+    let mut differ = 0;
+    for (k, solid) in ray_voxels.iter().enumerate() {
+        let row = &ray_shard[k * v * v * v..(k + 1) * v * v * v];
+        assert!(solid.iter().zip(row).all(|(&s, &o)| !s || o == 1), "instance {k}: a solid ray-frame voxel is missing");
+        differ += usize::from(row != &shard_voxels[k * v * v * v..(k + 1) * v * v * v]);
+    }
+    assert!(differ > 0, "the ray-frame voxels equal the camera-axes ones for every instance");
 }
 
 /// `--coarse-from` with the tiny closed-form `msos/2` model (16 px crops, 4³ voxels whose logits
@@ -216,6 +246,15 @@ fn check_models_json_is_complete_and_finite() {
     }
     let per_photo = real["negative_detections_per_photo"].as_f64().unwrap();
     assert!((per_photo - real["negative_detections"].as_f64().unwrap() / 40.0).abs() < 1e-12, "{real}");
+    // The pipeline on the hand-drawn masks: one record per object, each with a size and the
+    // upright figures its view elevation asks for (their values: accuracy.rs).
+    let objects = figures.as_object_mut().unwrap().remove("real_positive_objects").expect("real_positive_objects with --positives");
+    let objects = objects.as_array().unwrap();
+    assert_eq!(objects.len(), 4, "{objects:?}");
+    for o in objects {
+        assert!(o["size_m"].as_array().is_some_and(|s| s.len() == 3), "{o}");
+        assert!(o["view_elevation_deg"].as_f64().is_some() && o["upright"]["angle_to_up_deg"].as_f64().is_some(), "{o}");
+    }
     let calibration = figures.as_object_mut().unwrap().remove("detector_calibration").expect("detector_calibration");
     let bins = calibration.as_array().unwrap();
     assert_eq!(bins.len(), 10, "{calibration}");

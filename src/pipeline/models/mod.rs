@@ -425,7 +425,7 @@ pub mod refine;
 /// Contracts of the models this version of msos can use, by [`ModelContract::id`], so
 /// `msos doctor` can check any file against the contract it claims.
 pub fn known_contracts() -> &'static [&'static ModelContract] {
-    &[&msos::CONTRACT, &msos::CONTRACT_V1, &nocs::CONTRACT, &refine::CONTRACT, &detector::CONTRACT, &detector::CONTRACT_V1]
+    &[&msos::CONTRACT_V3, &msos::CONTRACT, &msos::CONTRACT_V1, &nocs::CONTRACT, &refine::CONTRACT, &detector::CONTRACT, &detector::CONTRACT_V1]
 }
 
 /// The integer value of a metadata key of a loaded model.

@@ -1,6 +1,12 @@
 //! The MSOS network: voxel occupancy of the object in the normalised view frame, and the NOCE
 //! depth and radius (see [`crate::pipeline::targets`]).
 //!
+//! # Contract `msos/3`
+//!
+//! As `msos/2`, with the voxel grid in the **ray frame** ([`VoxelFrame::Ray`]): the view frame
+//! turned to face the ray through the crop window's centre. The wrapper's callers turn its
+//! cubified mesh into camera axes ([`MsosModel::voxel_frame`]).
+//!
 //! # Contract `msos/2`
 //!
 //! | | name | dtype | shape | meaning |
@@ -27,7 +33,7 @@ use ort::value::TensorElementType;
 use super::{check_preprocessing, CropInput, Dim, ModelContract, OnnxModel, TensorSpec};
 use crate::pipeline::PipelineError;
 use crate::pipeline::runtime::Runtime;
-use crate::pipeline::targets::r_norm_from_r_crop;
+use crate::pipeline::targets::{r_norm_from_r_crop, VoxelFrame};
 
 const CROP: TensorSpec = TensorSpec {
     name: "crop",
@@ -42,13 +48,13 @@ const VOXEL_LOGITS: TensorSpec = TensorSpec {
 const Z_NOCE: TensorSpec = TensorSpec { name: "z_noce", element_type: TensorElementType::Float32, shape: &[Dim::Dynamic("batch")] };
 const METADATA: &[&str] = &["msos.crop_size", "msos.voxel_size", "msos.crop_margin", "msos.rgb_mean", "msos.rgb_std"];
 
-/// `msos/2`: voxels, depth and the crop-relative radius.
-pub const CONTRACT: ModelContract = ModelContract {
-    id: "msos/2",
-    inputs: &[CROP],
-    outputs: &[VOXEL_LOGITS, Z_NOCE, TensorSpec { name: "r_crop", element_type: TensorElementType::Float32, shape: &[Dim::Dynamic("batch")] }],
-    required_metadata: METADATA,
-};
+const R_CROP: TensorSpec = TensorSpec { name: "r_crop", element_type: TensorElementType::Float32, shape: &[Dim::Dynamic("batch")] };
+
+/// `msos/3`: as `msos/2`, voxels in the ray frame.
+pub const CONTRACT_V3: ModelContract = ModelContract { id: "msos/3", inputs: &[CROP], outputs: &[VOXEL_LOGITS, Z_NOCE, R_CROP], required_metadata: METADATA };
+
+/// `msos/2`: voxels (camera axes), depth and the crop-relative radius.
+pub const CONTRACT: ModelContract = ModelContract { id: "msos/2", inputs: &[CROP], outputs: &[VOXEL_LOGITS, Z_NOCE, R_CROP], required_metadata: METADATA };
 
 /// `msos/1`: voxels, depth and `r_norm`.
 pub const CONTRACT_V1: ModelContract = ModelContract {
@@ -123,10 +129,10 @@ pub struct MsosModel {
 }
 
 impl MsosModel {
-    /// Loads a `msos/2` or `msos/1` model (by its `msos.contract`); any other version is refused
-    /// with the versions this msos reads.
+    /// Loads a `msos/3`, `msos/2` or `msos/1` model (by its `msos.contract`); any other version is
+    /// refused with the versions this msos reads.
     pub fn load(runtime: &Runtime, path: &Path) -> Result<Self, PipelineError> {
-        let model = OnnxModel::load_one_of(runtime, path, &[&CONTRACT, &CONTRACT_V1])?;
+        let model = OnnxModel::load_one_of(runtime, path, &[&CONTRACT_V3, &CONTRACT, &CONTRACT_V1])?;
         check_preprocessing(&model)?;
         let crop_size = super::metadata_usize(&model, "msos.crop_size")?;
         let voxel_size = super::metadata_usize(&model, "msos.voxel_size")?;
@@ -143,12 +149,17 @@ impl MsosModel {
         self.voxel_size
     }
 
-    /// Whether the model predicts `r_crop` (`msos/2`) rather than `r_norm` (`msos/1`).
+    /// Whether the model predicts `r_crop` (`msos/3`, `msos/2`) rather than `r_norm` (`msos/1`).
     fn predicts_r_crop(&self) -> bool {
-        self.model.contract_id() == CONTRACT.id
+        self.model.contract_id() != CONTRACT_V1.id
     }
 
-    /// The contract it was checked against (`msos/2` or `msos/1`).
+    /// The axes of the voxels it predicts: the ray frame for `msos/3`, camera axes before.
+    pub fn voxel_frame(&self) -> VoxelFrame {
+        if self.model.contract_id() == CONTRACT_V3.id { VoxelFrame::Ray } else { VoxelFrame::Camera }
+    }
+
+    /// The contract it was checked against (`msos/3`, `msos/2` or `msos/1`).
     pub fn contract_id(&self) -> &'static str {
         self.model.contract_id()
     }

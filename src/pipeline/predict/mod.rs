@@ -63,7 +63,7 @@ use super::detector::Detection;
 use super::models::msos::{mirror_averaged, MsosOutput};
 use super::models::CropInput;
 use super::refine::CropProjection;
-use super::targets::{depth_from_z_noce, focal_px, radius_from_r_norm};
+use super::targets::{depth_from_z_noce, focal_px, radius_from_r_norm, VoxelFrame};
 use super::PipelineError;
 use crate::dataset::Category;
 use crate::geometry::raster::{DepthBuffer, RasterConfig};
@@ -90,6 +90,11 @@ pub struct PredictConfig {
     /// mirror image's ([`crate::pipeline::models::msos::mirror_averaged`]; the network runs on
     /// twice the crops).
     pub mirror_tta: bool,
+    /// The axes of the MSOS network's voxels (its contract's: [`MsosModel::voxel_frame`]): a
+    /// ray-frame mesh is turned into camera axes right after cubifying.
+    ///
+    /// [`MsosModel::voxel_frame`]: crate::pipeline::models::msos::MsosModel::voxel_frame
+    pub voxel_frame: VoxelFrame,
 }
 
 impl PredictConfig {
@@ -105,6 +110,7 @@ impl PredictConfig {
             min_mask_pixels: 32,
             seed,
             mirror_tta: false,
+            voxel_frame: VoxelFrame::Camera,
         }
     }
 }
@@ -501,6 +507,12 @@ pub fn predict_object(inputs: &ObjectInputs<'_>, intrinsics: &Intrinsics, config
         Ok(shape) => shape,
         Err(reason) => return object.failed(Stage::Shape, reason),
     };
+    if config.voxel_frame != VoxelFrame::Camera {
+        match config.voxel_frame.mesh_to_view(&shape.mesh_in_view, &inputs.window.center_px, intrinsics) {
+            Ok(mesh) => shape.mesh_in_view = mesh,
+            Err(err) => return object.failed(Stage::Shape, format!("turning the ray-frame mesh into camera axes: {err}")),
+        }
+    }
     if let Some(refine) = inputs.refine {
         let start = Instant::now();
         let refined = refine_shape(refine, &inputs.window, intrinsics, network.r_norm, &mut shape);

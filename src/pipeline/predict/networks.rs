@@ -150,10 +150,17 @@ impl LoadedModels {
         Ok(Self { runtime, networks, detector })
     }
 
-    /// The prediction settings for these networks: their crop size, the mesh refinement when
-    /// `refine.onnx` was loaded, the RANSAC draws seeded by `seed`.
+    /// The prediction settings for these networks ([`ShippedNetworks::predict_config`]).
     pub fn predict_config(&self, seed: u64) -> PredictConfig {
-        PredictConfig { refine_mesh: self.networks.refine.is_some(), ..PredictConfig::new(self.networks.crop_size(), seed) }
+        self.networks.predict_config(seed)
+    }
+}
+
+impl ShippedNetworks {
+    /// The prediction settings for these networks: their crop size and voxel frame, the mesh
+    /// refinement when `refine.onnx` was loaded, the RANSAC draws seeded by `seed`.
+    pub fn predict_config(&self, seed: u64) -> PredictConfig {
+        PredictConfig { refine_mesh: self.refine.is_some(), voxel_frame: self.msos.voxel_frame(), ..PredictConfig::new(self.msos.crop_size(), seed) }
     }
 }
 

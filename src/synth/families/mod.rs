@@ -125,6 +125,16 @@ pub enum Measure {
 }
 
 impl Measure {
+    /// Lower-case name (`height`, `width`, `diameter`, `length`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Measure::Height => "height",
+            Measure::Width => "width",
+            Measure::Diameter => "diameter",
+            Measure::Length => "length",
+        }
+    }
+
     /// The measure of tight-box `extents` (any unit).
     pub fn of(self, extents: &Vector3<f64>) -> f64 {
         match self {
@@ -224,6 +234,17 @@ pub const FAMILY_SIZES: &[SizeRange] = &[
 /// The size range of `family` (`None` for an unknown name).
 pub fn family_size(family: &str) -> Option<&'static SizeRange> {
     FAMILY_SIZES.iter().find(|s| s.name == family)
+}
+
+/// The real size range of a whole category: the union of its families' ranges (every family of a
+/// category bounds the same [`Measure`]: bottle, can and mug heights, bowl rim diameters, camera
+/// and laptop widths). Bottles 120–335 mm, bowls 70–280, cameras 95–155, cans 55–170, laptops
+/// 255–400, mugs 50–200. The name is the category's.
+pub fn category_size_range(category: Category) -> SizeRange {
+    let names = FAMILIES.iter().find(|(c, _)| *c == category).map(|(_, names)| *names).expect("FAMILIES lists every category");
+    let ranges: Vec<&SizeRange> = names.iter().map(|n| family_size(n).expect("FAMILY_SIZES has every family")).collect();
+    let (min_m, max_m) = ranges.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), r| (lo.min(r.min_m), hi.max(r.max_m)));
+    SizeRange { name: category.name(), measure: ranges[0].measure, min_m, max_m }
 }
 
 /// A random family of `category` (uniformly), drawn at a random size of its range.
@@ -400,6 +421,24 @@ pub(crate) mod tests {
         }
     }
 
+    #[test]
+    fn a_category_range_spans_its_families_on_their_common_measure() {
+        let mm = |c| {
+            let r = category_size_range(c);
+            (r.measure, (r.min_m * 1e3).round(), (r.max_m * 1e3).round())
+        };
+        assert_eq!(mm(Category::Bottle), (Measure::Height, 120.0, 335.0));
+        assert_eq!(mm(Category::Bowl), (Measure::Diameter, 70.0, 280.0));
+        assert_eq!(mm(Category::Camera), (Measure::Width, 95.0, 155.0));
+        assert_eq!(mm(Category::Can), (Measure::Height, 55.0, 170.0));
+        assert_eq!(mm(Category::Laptop), (Measure::Width, 255.0, 400.0));
+        assert_eq!(mm(Category::Mug), (Measure::Height, 50.0, 200.0));
+        for (category, family) in all_families() {
+            let (whole, one) = (category_size_range(category), family_size(family).unwrap());
+            assert_eq!(whole.measure, one.measure, "{family}");
+            assert!(whole.min_m <= one.min_m && one.max_m <= whole.max_m, "{family}");
+        }
+    }
     /// A draw that fails aborts a whole `msos synth` run (seed 14 of a 2,400-frame v2 set did,
     /// on a cappuccino cup's handle), so every family must build for many seeds. Without the
     /// redraw, seeds 11938, 12128 and 12299 of this range failed (cappuccino cups; 10 in the

@@ -142,7 +142,10 @@ def import_onnx_weights(net: nn.Module, wrapper: nn.Module, onnx_path: pathlib.P
 
     net.eval()
     with torch.no_grad():
-        ours = [t.numpy() for t in wrapper(calib)]
+        out = wrapper(calib)
+    # One output (nocs/1) is a tensor, several (msos/2) a tuple: iterating a tensor would walk
+    # its batch instead.
+    ours = [t.numpy() for t in ((out,) if isinstance(out, torch.Tensor) else out)]
     net.train()
     session = ort.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
     theirs = session.run(None, {session.get_inputs()[0].name: calib.contiguous().numpy()})

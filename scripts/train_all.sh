@@ -120,6 +120,12 @@ mix_sets crops "$work/t12/mix4" "$work/nocs_ab/crops_v1:r2v1" "$work/nocs_ab/cro
 $py scripts/train.py --model nocs --data "$work/t12/mix4" --out "$work/t12/runs/nocs_ft" --epochs 6 --lr 1e-3 --threads 2 --seed 0 \
   --init "$work/nocs_ab/bins0/last.pt"
 
+# The shipped nocs model (2026-12-23, second session): that one fine-tuned 3 more epochs on the same
+# four sets (cut again at 96 px), lr 5e-4, seed 1, from its export; ~100 crops/s, 17 min.
+$py scripts/export_onnx.py --checkpoint "$work/t12/runs/nocs_ft/last.pt" --out "$work/t12/nocs.onnx" --data-seed 2,4,12,14
+$py scripts/train.py --model nocs --data "$work/t12/mix4" --out "$work/n2/runs/nocs_ft2" --epochs 3 --lr 5e-4 --threads 2 --seed 1 \
+  --init "$work/t12/nocs.onnx"
+
 # The shipped msos model (2026-12-21): the msos/2 export above fine-tuned from the ONNX file itself
 # (its checkpoint was lost; train.py --init reads an export, scripts/onnx_import.py) on the four
 # sets at 128 px, the MSOS terms only (--nocs-weight 0: no NOCS decoder, 4.5x faster); 80 min.
@@ -169,7 +175,7 @@ $py scripts/train.py --model msos2 --data "$work/m6/mix" --out "$work/m6/runs/ms
 $py scripts/export_onnx.py --checkpoint "$work/m6/runs/msos3/last.pt" --out models/msos.onnx --data-seed 2,4,12,14
 
 $py scripts/export_onnx.py --checkpoint "$work/r2/runs/refine/last.pt" --out models/refine.onnx --data-seed 4,14
-$py scripts/export_onnx.py --checkpoint "$work/t12/runs/nocs_ft/last.pt" --out models/nocs.onnx --data-seed 2,4,12,14
+$py scripts/export_onnx.py --checkpoint "$work/n2/runs/nocs_ft2/last.pt" --out models/nocs.onnx --data-seed 2,4,12,14
 $py scripts/export_onnx.py --checkpoint "$work/runs/detector_ft2/last.pt" --out models/detector.onnx --data-seed $train_seed
 $py scripts/export_onnx.py --checkpoint "$work/runs/detector2_s3/last.pt" --out models/detector2/detector.onnx --data-seed 3,13
 $msos check-models "$work/synth_val" --split val --models models --json "$work/val_metrics.json"

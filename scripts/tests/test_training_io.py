@@ -167,6 +167,16 @@ def export(tmp: pathlib.Path, name: str, net, model_name: str, meta: dict, check
                            "--out", str(tmp / f"{name}.onnx")], check=check, capture_output=True, text=True)
 
 
+def perturb_batchnorms(net) -> None:
+    """Batch statistics and affine maps far from a fresh network's, so a lost BatchNorm fold shows."""
+    for m in net.modules():
+        if isinstance(m, (torch.nn.BatchNorm2d, torch.nn.BatchNorm3d)):
+            m.running_mean.uniform_(-0.5, 0.5)
+            m.running_var.uniform_(0.2, 3.0)
+            m.weight.data.uniform_(0.5, 1.5)
+            m.bias.data.uniform_(-0.3, 0.3)
+
+
 class Exports(unittest.TestCase):
     """A msos/2 network (torch seed 5) exported, in a temporary folder."""
 
@@ -180,13 +190,7 @@ class Exports(unittest.TestCase):
 
     def test_a_folded_export_imports_to_the_same_function_and_a_wrong_one_is_refused(self):
         tmp, net = self.tmp, self.net
-        # Batch statistics and affine maps far from a fresh network's, so a lost fold shows.
-        for m in net.modules():
-            if isinstance(m, (torch.nn.BatchNorm2d, torch.nn.BatchNorm3d)):
-                m.running_mean.uniform_(-0.5, 0.5)
-                m.running_var.uniform_(0.2, 3.0)
-                m.weight.data.uniform_(0.5, 1.5)
-                m.bias.data.uniform_(-0.3, 0.3)
+        perturb_batchnorms(net)
         export(tmp, "msos", net, "msos2", {"crop_size": CROP, "voxel_size": 32, "data_seed": 0})
         onnx_path = tmp / "msos.onnx"
 
@@ -209,6 +213,23 @@ class Exports(unittest.TestCase):
         with self.assertRaises(SystemExit):
             train.init_from_onnx(nets.MsosNetV2(CROP, 32), "msos2", tmp / "nocs.onnx",
                                  lambda idx: {"input": rows["input"][idx]}, 64)
+
+    def test_a_nocs_export_imports_to_the_same_function(self):
+        # nocs/1 has one output: the check once compared its first row with the whole batch.
+        nocs = nets.NocsNet()
+        perturb_batchnorms(nocs)
+        export(self.tmp, "nocs", nocs, "nocs", {"crop_size": CROP})
+        torch.manual_seed(6)
+        fresh, rows = nets.NocsNet(), torch.randn(64, 4, CROP, CROP)
+        check = train.init_from_onnx(fresh, "nocs", self.tmp / "nocs.onnx", lambda idx: {"input": rows[idx]}, 64)
+        self.assertEqual(check["folded_pairs"], 10)
+        self.assertLess(check["max_rel_diff_nocs"], 1e-4)
+        x = torch.randn(8, 4, CROP, CROP)
+        nocs.eval()
+        fresh.eval()
+        with torch.no_grad():
+            want, got = nocs(x), fresh(x)
+        self.assertLess(float((want - got).abs().max()), 1e-4)
 
     def test_ray_frame_targets_export_as_msos_3_and_only_for_msos2(self):
         import onnx

@@ -190,10 +190,10 @@ const UPRIGHT_DEG: f64 = 20.0;
 /// (`tests/data/photos/positives`, RGB, intrinsics from EXIF or the guess): every object gets a
 /// metric size within its category's real range, none is tilted about its viewing ray by more
 /// than 15°, none stands more than 40° off the up read off the photo, and at least 2 of the 4 are
-/// within [`UPRIGHT_DEG`]. The shipped models give 273 mm (the wine bottle's height; real ~300),
-/// 172 mm (the bowl's rim), 128 mm (the mug's height), 111 mm (the SLR's width), up axes 3.2°,
-/// 36.5° (the bowl, seen from nearly straight above, is taken as seen from 39°), 20.6° and 6.3°
-/// off, rolls within 10° (`models/README.md`, "Real photographs").
+/// within [`UPRIGHT_DEG`]. The shipped models give 276 mm (the wine bottle's height; real ~300),
+/// 172 mm (the bowl's rim), 141 mm (the mug's height), 108 mm (the SLR's width), up axes 5.0°,
+/// 32.5° (the bowl, seen from nearly straight above, is taken as seen from 43°), 13.9° and 7.4°
+/// off, rolls within 9° (`models/README.md`, "Real photographs").
 #[test]
 fn real_photographs_get_real_sizes_and_mostly_upright_poses() {
     use msos::pipeline::predict::{DetectorChoice, LoadedModels, ModelsRequest};

@@ -355,7 +355,7 @@ pub fn run(args: CheckModelsArgs) -> anyhow::Result<super::ExitCode> {
                     Err(_) => figures.empty_shapes += 1,
                     Ok(mut shape) => {
                         // A ray-frame mesh in camera axes, as `msos predict` turns it.
-                        shape.mesh_in_view = msos.voxel_frame().mesh_to_view(&shape.mesh_in_view, &sample.window.center_px, &frame.intrinsics)?;
+                        msos.voxel_frame().turn_to_view(&mut shape.mesh_in_view, &sample.window.center_px, &frame.intrinsics)?;
                         let projection = CropProjection::new(&sample.window, &frame.intrinsics, out.r_norm).context("crop projection")?;
                         let mesh = refine.refine(refine_input.as_deref().unwrap_or(&sample.input), &shape.mesh_in_view, &projection)?;
                         let size = crate::geometry::ImageSize::new(frame.color.width(), frame.color.height());

@@ -28,8 +28,13 @@ pub struct UprightError {
 /// runs along the image's vertical axis (no image-up direction across it) or `centre_m` is zero.
 pub fn expected_up(centre_m: &Vector3<f64>, elevation_deg: f64) -> Option<Vector3<f64>> {
     let (ray, across) = ray_frame(centre_m)?;
+    Some(up_across(&ray, &across, elevation_deg))
+}
+
+/// The up direction at `elevation_deg` out of the plane across `ray`, towards the viewer.
+fn up_across(ray: &Vector3<f64>, across: &Vector3<f64>, elevation_deg: f64) -> Vector3<f64> {
     let e = elevation_deg.to_radians();
-    Some(-ray * e.sin() + across * e.cos())
+    -ray * e.sin() + across * e.cos()
 }
 
 /// The unit viewing ray and the unit image-up direction across it.
@@ -45,7 +50,7 @@ fn ray_frame(centre_m: &Vector3<f64>) -> Option<(Vector3<f64>, Vector3<f64>)> {
 /// [`expected_up`], or for a rotation with a zero up column.
 pub fn upright_error(rotation: &Matrix3<f64>, centre_m: &Vector3<f64>, expected_elevation_deg: f64) -> Option<UprightError> {
     let (ray, across) = ray_frame(centre_m)?;
-    let up = expected_up(centre_m, expected_elevation_deg)?;
+    let up = up_across(&ray, &across, expected_elevation_deg);
     let y = rotation.column(1).into_owned().try_normalize(1e-12)?;
     let angle_to_up_deg = y.dot(&up).clamp(-1.0, 1.0).acos().to_degrees();
     let elevation_deg = (-y.dot(&ray)).clamp(-1.0, 1.0).asin().to_degrees();

@@ -58,15 +58,14 @@ impl VoxelFrame {
         }
     }
 
-    /// A mesh of the grid's axes in the view frame (unchanged for [`VoxelFrame::Camera`]).
-    pub fn mesh_to_view(self, mesh: &TriMesh, window_center_px: &Point2<f64>, intrinsics: &Intrinsics) -> Result<TriMesh, GeometryError> {
-        match self {
-            Self::Camera => Ok(mesh.clone()),
-            Self::Ray => {
-                let rotation = self.view_from_voxels(window_center_px, intrinsics);
-                mesh.map_positions(|p| rotation * p)
-            }
+    /// Turns a mesh of the grid's axes into the view frame, in place (nothing to do for
+    /// [`VoxelFrame::Camera`]).
+    pub fn turn_to_view(self, mesh: &mut TriMesh, window_center_px: &Point2<f64>, intrinsics: &Intrinsics) -> Result<(), GeometryError> {
+        if self == Self::Ray {
+            let rotation = self.view_from_voxels(window_center_px, intrinsics);
+            *mesh = mesh.map_positions(|p| rotation * p)?;
         }
+        Ok(())
     }
 
     /// A view-frame mesh in the grid's axes (where its voxel target is cut).
@@ -144,9 +143,11 @@ mod tests {
         )
         .unwrap();
         let corner = Point2::new(40.0, 30.0);
-        let same = VoxelFrame::Camera.mesh_to_view(&mesh, &corner, &k).unwrap();
+        let mut same = mesh.clone();
+        VoxelFrame::Camera.turn_to_view(&mut same, &corner, &k).unwrap();
         assert_eq!(same, mesh);
-        let in_view = VoxelFrame::Ray.mesh_to_view(&mesh, &corner, &k).unwrap();
+        let mut in_view = mesh.clone();
+        VoxelFrame::Ray.turn_to_view(&mut in_view, &corner, &k).unwrap();
         let rotation = k.camera_from_ray(&corner);
         for (a, b) in in_view.positions().iter().zip(mesh.positions()) {
             assert!((a - rotation * b).norm() < 1e-12);

@@ -139,13 +139,15 @@ pub fn instance_sample(frame: &Frame, instance: &FrameInstance, mesh_in_object: 
         Ok(voxels)
     };
     let view_voxels = voxelized(&mesh_in_view)?;
-    let voxels = match config.voxel_frame {
-        VoxelFrame::Camera => view_voxels.clone(),
+    // The targets: the view-frame voxels themselves, or those of the mesh in the ray frame.
+    let ray_voxels = match config.voxel_frame {
+        VoxelFrame::Camera => None,
         VoxelFrame::Ray => {
             let mesh = config.voxel_frame.mesh_from_view(&mesh_in_view, &crop.window.center_px, &frame.intrinsics).map_err(|err| invalid(format!("instance {}: mesh: {err}", instance.instance_id)))?;
-            voxelized(&mesh)?
+            Some(voxelized(&mesh)?)
         }
     };
+    let voxels = ray_voxels.as_ref().unwrap_or(&view_voxels);
 
     let occupancy = view_voxels.occupancy().to_vec();
     let refine = refine_sample(&mesh_in_view, occupancy, config.voxel_size, &crop.window, &frame.intrinsics, radius_m / depth_m)
@@ -259,13 +261,13 @@ pub fn predicted_refine_sample(
     let focal = focal_px(&frame.intrinsics);
     let input = CropInput { input: &own.input, category: instance.category, focal_px: focal, window_side_px: own.window.side_px };
     let prediction = msos.predict(&[input])?.remove(0);
-    let coarse = match mesh_from_voxel_logits(&prediction.voxel_logits, msos.voxel_size(), shape) {
-        Ok(result) => msos
-            .voxel_frame()
-            .mesh_to_view(&result.mesh_in_view, &own.window.center_px, &frame.intrinsics)
-            .map_err(|err| invalid(format!("instance {}: predicted mesh: {err}", instance.instance_id)))?,
+    let mut coarse = match mesh_from_voxel_logits(&prediction.voxel_logits, msos.voxel_size(), shape) {
+        Ok(result) => result.mesh_in_view,
         Err(reason) => return Ok(Err(PredictedSkip::NoShape(reason))),
     };
+    msos.voxel_frame()
+        .turn_to_view(&mut coarse, &own.window.center_px, &frame.intrinsics)
+        .map_err(|err| invalid(format!("instance {}: predicted mesh: {err}", instance.instance_id)))?;
     let Some(projection) = CropProjection::new(&sample.window, &frame.intrinsics, prediction.r_norm) else {
         return Ok(Err(PredictedSkip::NoProjection(prediction.r_norm)));
     };

@@ -507,11 +507,8 @@ pub fn predict_object(inputs: &ObjectInputs<'_>, intrinsics: &Intrinsics, config
         Ok(shape) => shape,
         Err(reason) => return object.failed(Stage::Shape, reason),
     };
-    if config.voxel_frame != VoxelFrame::Camera {
-        match config.voxel_frame.mesh_to_view(&shape.mesh_in_view, &inputs.window.center_px, intrinsics) {
-            Ok(mesh) => shape.mesh_in_view = mesh,
-            Err(err) => return object.failed(Stage::Shape, format!("turning the ray-frame mesh into camera axes: {err}")),
-        }
+    if let Err(err) = config.voxel_frame.turn_to_view(&mut shape.mesh_in_view, &inputs.window.center_px, intrinsics) {
+        return object.failed(Stage::Shape, format!("turning the ray-frame mesh into camera axes: {err}"));
     }
     if let Some(refine) = inputs.refine {
         let start = Instant::now();

@@ -9,7 +9,8 @@ use super::progress::progress_bar;
 use super::ExitCode;
 use crate::pipeline::batch::index::INDEX_FILE;
 use crate::dataset::DatasetKind;
-use crate::pipeline::batch::run::{run_batch, BatchConfig, BatchOutputs, BatchRequest, BatchSummary, FrameOutcome};
+use crate::pipeline::batch::config::{BatchConfig, BatchOutputs, BatchRequest};
+use crate::pipeline::batch::run::{run_batch, BatchSummary, FrameOutcome};
 use crate::pipeline::runtime::{Device, RuntimeConfig};
 
 /// Run msos predict over a split of a NOCS-layout data set and write benchmark records.

@@ -8,6 +8,7 @@
 //! on a synthetic frame without models. [`run`] is the run itself: frames in parallel, their
 //! records and outputs written, `results.jsonl` and the summary.
 
+pub mod config;
 pub mod index;
 mod out_dir;
 pub mod run;

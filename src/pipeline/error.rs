@@ -47,6 +47,10 @@ pub enum PipelineError {
     /// that cannot be read or used; the message names the file.
     #[error("{0}")]
     Annotated(String),
+    /// `msos check-models`: a validation set, frame or real photograph that cannot be read or
+    /// used; the message names the file or flag.
+    #[error("{0}")]
+    Check(String),
     /// The disk (or quota) that holds the outputs is full: a batch run stops rather than fail
     /// every frame after it; the message says what was written and how to go on.
     #[error("{0}")]

@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use super::run::{context, Manifest};
+use super::config::{context, Manifest};
 use crate::io::atomic::write_atomic;
 use crate::pipeline::PipelineError;
 

@@ -161,9 +161,11 @@ def main() -> None:
         out_dims[1].ClearField("dim_param")
         out_dims[1].dim_value = nets.NUM_CLASSES + 2
     contract = CONTRACTS[name]
-    if meta.get("voxel_frame", "camera") == "ray":
+    if meta.get("voxel_frame", "camera") == "ray" and name in ("msos", "msos2"):
         # Voxel targets in the ray frame (`msos crops --voxel-frame ray`): msos/3, the msos/2
-        # network whose voxels msos turns from the crop's ray into camera axes.
+        # network whose voxels msos turns from the crop's ray into camera axes. msos/1 has no
+        # way to say so. The other networks learn no voxels (the NOCS map is object coordinates,
+        # the refinement rows stay in camera axes), so the frame does not concern them.
         if name != "msos2":
             raise SystemExit(f"{args.checkpoint}: ray-frame voxels are a msos/3 (--model msos2) contract, not {name}'s")
         contract = "msos/3"

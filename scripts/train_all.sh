@@ -159,7 +159,7 @@ $py scripts/train.py --model msos2 --data "$work/m3/mix" --out "$work/m4/runs/ms
   --init "$work/m3/msos.onnx" --nocs-weight 0 --flip-augment 0.5
 $py scripts/export_onnx.py --checkpoint "$work/m4/runs/msos2_flip/last.pt" --out "$work/m4/msos.onnx" --data-seed 2,4,12,14
 
-# The shipped msos model (2026-12-23, second session; msos/3): the same four sets cut again with
+# The msos/3 model of 2026-12-23 (second session): the same four sets cut again with
 # ray-frame voxel targets (--voxel-frame ray: the view frame turned to face each crop window's
 # centre ray, which the crop can show), then that checkpoint fine-tuned 3 epochs with mirror
 # augmentation, lr 3e-4, seed 1; ~76 crops/s, 22 min on 2 cores. (The control, not shipped: the
@@ -172,9 +172,28 @@ mix_sets crops "$work/m6/mix" "$work/m6/crops_v1s4:s4v1" "$work/m6/crops_v2s14:s
   "$work/m6/crops_v2s12:s12v2"
 $py scripts/train.py --model msos2 --data "$work/m6/mix" --out "$work/m6/runs/msos3" --epochs 3 --lr 3e-4 --threads 2 --seed 1 \
   --init "$work/m4/runs/msos2_flip/last.pt" --nocs-weight 0 --flip-augment 0.5
-$py scripts/export_onnx.py --checkpoint "$work/m6/runs/msos3/last.pt" --out models/msos.onnx --data-seed 2,4,12,14
 
-$py scripts/export_onnx.py --checkpoint "$work/r2/runs/refine/last.pt" --out models/refine.onnx --data-seed 4,14
+# The shipped msos model (2026-12-24; msos/3): that checkpoint fine-tuned 3 more epochs on the same
+# ray-frame crops, lr 1.5e-4, seed 2; ~76 crops/s, 25 min on 2 cores.
+$py scripts/train.py --model msos2 --data "$work/m6/mix" --out "$work/m7/runs/msos3b" --epochs 3 --lr 1.5e-4 --threads 2 --seed 2 \
+  --init "$work/m6/runs/msos3/last.pt" --nocs-weight 0 --flip-augment 0.5
+$py scripts/export_onnx.py --checkpoint "$work/m7/runs/msos3b/last.pt" --out models/msos.onnx --data-seed 2,4,12,14
+
+# The shipped refinement (2026-12-24): the 2026-12-23 recipe from scratch on the meshes cubified
+# from the shipped msos model's predictions on the refinement's two sets; ~32 crops/s, 15 min.
+for set in v1 v2; do
+  $msos crops "$work/r2/$set" --split train --out "$work/m7/rcrops_$set" --size 96 --detector none --coarse-from models/msos.onnx
+done
+mix_shards crops "$work/m7/rmix" "$work/m7/rcrops_v1" "$work/m7/rcrops_v2"
+mix_shards refine "$work/m7/rmix" "$work/m7/rcrops_v1" "$work/m7/rcrops_v2"
+$py scripts/train.py --model refine --data "$work/m7/rmix" --out "$work/m7/runs/refine" --epochs 2 --batch 16 --lr 1e-3 --threads 2 \
+  --seed 0 --hidden 32 --laplacian-weight 6
+$py scripts/export_onnx.py --checkpoint "$work/m7/runs/refine/last.pt" --out models/refine.onnx --data-seed 4,14
+
+# Not shipped (models/README.md, "NOCS at 128 px"): the shipped NOCS checkpoint fine-tuned 3 epochs
+# on the ray-frame mix's 128 px crops (its NOCS targets do not depend on the voxel frame):
+#   $py scripts/train.py --model nocs --data "$work/m6/mix" --out "$work/m7/runs/nocs128" --epochs 3 --lr 5e-4 --threads 2 --seed 2 \
+#     --init "$work/n2/runs/nocs_ft2/last.pt"
 $py scripts/export_onnx.py --checkpoint "$work/n2/runs/nocs_ft2/last.pt" --out models/nocs.onnx --data-seed 2,4,12,14
 $py scripts/export_onnx.py --checkpoint "$work/runs/detector_ft2/last.pt" --out models/detector.onnx --data-seed $train_seed
 $py scripts/export_onnx.py --checkpoint "$work/runs/detector2_s3/last.pt" --out models/detector2/detector.onnx --data-seed 3,13

@@ -231,7 +231,7 @@ class Exports(unittest.TestCase):
             want, got = nocs(x), fresh(x)
         self.assertLess(float((want - got).abs().max()), 1e-4)
 
-    def test_ray_frame_targets_export_as_msos_3_and_only_for_msos2(self):
+    def test_ray_frame_targets_export_as_msos_3_and_are_refused_by_msos_1(self):
         import onnx
         tmp, net = self.tmp, self.net
         contracts = {}
@@ -240,9 +240,14 @@ class Exports(unittest.TestCase):
             props = {p.key: p.value for p in onnx.load(str(tmp / f"{frame}.onnx")).metadata_props}
             contracts[frame] = props["msos.contract"]
         self.assertEqual(contracts, {"camera": "msos/2", "ray": "msos/3"})
-        out = export(tmp, "nocs", nets.NocsNet(), "nocs", {"crop_size": CROP, "voxel_frame": "ray"}, check=False)
+        # msos/1 cannot say its voxels are in the ray frame: refused.
+        out = export(tmp, "v1", nets.MsosNet(CROP, 32), "msos", {"crop_size": CROP, "voxel_size": 32, "voxel_frame": "ray"}, check=False)
         self.assertNotEqual(out.returncode, 0)
-        self.assertIn("ray-frame voxels are a msos/3 (--model msos2) contract, not nocs's", out.stderr)
+        self.assertIn("ray-frame voxels are a msos/3 (--model msos2) contract, not msos's", out.stderr)
+        # A NOCS network learns no voxels: trained on ray-frame crops it is still nocs/1.
+        export(tmp, "nocs", nets.NocsNet(), "nocs", {"crop_size": CROP, "voxel_frame": "ray"})
+        props = {p.key: p.value for p in onnx.load(str(tmp / "nocs.onnx")).metadata_props}
+        self.assertEqual(props["msos.contract"], "nocs/1")
 
 
 if __name__ == "__main__":

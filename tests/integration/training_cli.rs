@@ -260,7 +260,7 @@ fn check_models_json_is_complete_and_finite() {
     assert_eq!(bins.len(), 10, "{calibration}");
     assert!(bins.iter().all(|b| b["precision_at_iou50"].as_f64().is_some_and(|p| (0.0..=1.0).contains(&p))), "{calibration}");
     let figures = figures.as_object().unwrap();
-    let counts = ["frames", "gt_instances", "detections", "large_gt_instances", "evaluated_instances", "empty_shapes"];
+    let counts = ["frames", "gt_instances", "detections", "large_gt_instances", "evaluated_instances", "shape_instances", "empty_shapes"];
     let fractions = [
         "detector_recall_at_iou50",
         "detector_recall_at_iou50_large",
@@ -283,6 +283,10 @@ fn check_models_json_is_complete_and_finite() {
         assert!(figures[key].as_u64().is_some(), "{key}: {}", figures[key]);
     }
     assert!(figures["gt_instances"].as_u64() >= Some(4) && figures["evaluated_instances"].as_u64() >= Some(4), "{figures:?}");
+    // Every evaluated instance's mesh is measured, or counted as empty.
+    let (evaluated, shapes, empty) = (figures["evaluated_instances"].as_u64(), figures["shape_instances"].as_u64(), figures["empty_shapes"].as_u64());
+    assert_eq!(shapes.zip(empty).map(|(s, e)| s + e), evaluated, "{figures:?}");
+    assert!(shapes >= Some(1), "{figures:?}");
     for key in fractions {
         let value = figures[key].as_f64().unwrap_or(f64::NAN);
         assert!((0.0..=1.0).contains(&value), "{key}: {}", figures[key]);

@@ -15,6 +15,13 @@ use image::{DynamicImage, RgbImage};
 use super::exif::ExifCamera;
 use super::IoError;
 
+/// Whether a folder's file counts as a photo: a `.jpg`, `.jpeg` or `.png` name, any case (the
+/// folders of photos msos reads: the synth photo bank, `check-models --negatives`). The file's
+/// format is still told by its content when it is read.
+pub fn is_photo_file_name(path: &Path) -> bool {
+    path.extension().and_then(|e| e.to_str()).is_some_and(|e| matches!(e.to_ascii_lowercase().as_str(), "jpg" | "jpeg" | "png"))
+}
+
 /// A photo as msos reads it: upright RGB pixels and what its EXIF says about the camera.
 #[derive(Debug, Clone)]
 pub struct Photo {
@@ -57,6 +64,16 @@ pub fn read_photo(path: &Path) -> Result<RgbImage, IoError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn photo_files_are_told_by_their_extension_in_any_case() {
+        for name in ["a.jpg", "b.JPEG", "c.Png", "dir/d.jpeg"] {
+            assert!(is_photo_file_name(Path::new(name)), "{name}");
+        }
+        for name in ["a.txt", "jpg", "b.jpg.json", "c", ".png.bak"] {
+            assert!(!is_photo_file_name(Path::new(name)), "{name}");
+        }
+    }
 
     #[test]
     fn reads_png_and_jpeg_and_names_bad_files() {

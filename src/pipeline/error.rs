@@ -70,6 +70,13 @@ pub fn error_chain(err: &dyn std::error::Error) -> String {
     text
 }
 
+/// A `map_err` closure that wraps an error, with what was being done and all its sources on one
+/// line (`what: error: source…`), into one of the message variants (`PipelineError::Batch`,
+/// `PipelineError::Check`).
+pub(crate) fn with_context<E: std::error::Error>(variant: fn(String) -> PipelineError, what: impl std::fmt::Display) -> impl FnOnce(E) -> PipelineError {
+    move |err| variant(format!("{what}: {}", error_chain(&err)))
+}
+
 impl PipelineError {
     /// Wraps an `ort` error with what msos was doing when it happened.
     pub(crate) fn ort(context: impl Into<String>, err: impl std::fmt::Display) -> Self {

@@ -19,6 +19,7 @@ use rayon::prelude::*;
 
 use super::SynthError;
 use super::texture::Rgb;
+use crate::io::photo::is_photo_file_name;
 use crate::io::IoError;
 
 /// sRGB transfer function: encoded 0..1 → linear 0..1.
@@ -205,12 +206,6 @@ fn fnv1a(mut h: u64, bytes: &[u8]) -> u64 {
 
 const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
 
-fn is_photo_file(path: &Path) -> bool {
-    path.extension()
-        .and_then(|e| e.to_str())
-        .is_some_and(|e| matches!(e.to_ascii_lowercase().as_str(), "jpg" | "jpeg" | "png"))
-}
-
 fn collect_files(dir: &Path, out: &mut Vec<PathBuf>) -> Result<(), IoError> {
     let err = |source| IoError::Read { path: dir.to_path_buf(), source };
     for entry in std::fs::read_dir(dir).map_err(err)? {
@@ -219,7 +214,7 @@ fn collect_files(dir: &Path, out: &mut Vec<PathBuf>) -> Result<(), IoError> {
         let kind = entry.file_type().map_err(err)?;
         if kind.is_dir() {
             collect_files(&path, out)?;
-        } else if (kind.is_file() || kind.is_symlink()) && is_photo_file(&path) {
+        } else if (kind.is_file() || kind.is_symlink()) && is_photo_file_name(&path) {
             out.push(path);
         }
     }

@@ -10,7 +10,7 @@ use std::path::PathBuf;
 use serde::{Deserialize, Serialize};
 
 use crate::dataset::layout::{list_frames, DatasetKind, DatasetSpec, FrameId};
-use crate::pipeline::error::error_chain;
+use crate::pipeline::error::with_context;
 use crate::pipeline::models::default_models_dir;
 use crate::pipeline::runtime::{Device, RuntimeConfig};
 use crate::pipeline::PipelineError;
@@ -223,7 +223,7 @@ const MANIFEST_SCHEMA: &str = "msos.batch/1";
 
 /// An error with what was being done, and its sources, as one line: `what: error: source…`.
 pub(super) fn context<E: Error>(what: impl Display) -> impl FnOnce(E) -> PipelineError {
-    move |err| PipelineError::Batch(format!("{what}: {}", error_chain(&err)))
+    with_context(PipelineError::Batch, what)
 }
 
 /// `--shard i/n`.

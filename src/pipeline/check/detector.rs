@@ -8,7 +8,7 @@ use super::{check_error, CalibrationBin, CheckFigures, RealPhotoFigures, LARGE_P
 use crate::dataset::Frame;
 use crate::eval::detection::{match_masks, LabelledMask, MaskMatches};
 use crate::io::detections::{read_detections, DetectionOptions};
-use crate::io::photo::read_photo;
+use crate::io::photo::{is_photo_file_name, read_photo};
 use crate::pipeline::batch::instance_mask;
 use crate::pipeline::detector::{Detection, DetectorConfig};
 use crate::pipeline::models::detector::DetectorModel;
@@ -135,7 +135,7 @@ pub fn detector_on_real_photos(detector: &DetectorModel, sources: &RealPhotoSour
         let entries = std::fs::read_dir(dir).map_err(check_error(format!("reading --negatives {}", dir.display())))?;
         let mut photos: Vec<PathBuf> = entries
             .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| p.extension().is_some_and(|x| matches!(x.to_string_lossy().to_ascii_lowercase().as_str(), "jpg" | "jpeg" | "png")))
+            .filter(|p| is_photo_file_name(p))
             .collect();
         photos.sort();
         if photos.is_empty() {

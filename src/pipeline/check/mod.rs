@@ -20,7 +20,7 @@ pub use self::detector::{detector_on_real_photos, RealPhotoSources, CALIBRATION_
 use self::detector::{mean_or_nan, DetectorTally};
 use super::batch::instance_mask;
 use super::crop::{crop_detection, Crop, CropConfig};
-use super::error::error_chain;
+use super::error::with_context;
 use super::models::detector::DetectorModel;
 use super::models::msos::mirror_averaged;
 use super::models::CropInput;
@@ -145,7 +145,7 @@ pub struct NetworkCheckConfig {
 
 /// Turns an error into [`PipelineError::Check`], with what was being done and the error's sources.
 pub(crate) fn check_error<E: std::error::Error>(what: impl std::fmt::Display) -> impl FnOnce(E) -> PipelineError {
-    move |err| PipelineError::Check(format!("{what}: {}", error_chain(&err)))
+    with_context(PipelineError::Check, what)
 }
 
 /// The detector's figures over the set's frames; `on_frame` is called after each.

@@ -136,6 +136,9 @@ def main() -> None:
     ap.add_argument("--nocs-decode", choices=nets.NocsNet.DECODINGS, default="peak",
                     help="a binned NOCS head's decoding (msos_nets.decode_bins); ignored for other models")
     ap.add_argument("--data-seed", help="the `msos synth --seed` of the training data (default: what the shards record)")
+    ap.add_argument("--data-frames", type=int,
+                    help="the training data's frame count (default: what the shards' meta.json recorded; a folder mixing "
+                         "several sets made before train_all.sh summed them records the last set's alone)")
     args = ap.parse_args()
 
     torch.manual_seed(0)  # the sample inputs of the export check
@@ -176,7 +179,7 @@ def main() -> None:
         "msos.train_epochs": str(ckpt.get("epoch", "")),
         # An explicit --data-seed wins (e.g. "1,2" for a model fine-tuned on a second set).
         "msos.data_seed": str(args.data_seed or (meta["data_seed"] if meta.get("data_seed") is not None else "unknown")),
-        "msos.data_frames": str(meta.get("frames", "")),
+        "msos.data_frames": str(args.data_frames if args.data_frames is not None else meta.get("frames", "")),
         "msos.commit": git_commit(),
     }
     if meta.get("init"):

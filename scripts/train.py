@@ -86,7 +86,9 @@ class StackedRows:
         self.parts = parts
         self.starts = np.cumsum([0] + [len(p) for p in parts])
         self.shape = (int(self.starts[-1]), *parts[0].shape[1:])
-        self.dtype = parts[0].dtype
+        # Shards of one folder may differ in float width (`msos crops --input-f16`): rows come out
+        # in the widest, so mixing never rounds a float32 shard's values.
+        self.dtype = np.result_type(*[p.dtype for p in parts])
 
     def __len__(self) -> int:
         return self.shape[0]
@@ -257,7 +259,7 @@ class RefineData:
             raise SystemExit(f"{folder}: {len(crops)} crops shards but {len(refine)} refine shards (rerun `msos crops`)")
         self.inputs, self.verts, self.faces, self.edges, self.proj, self.points, self.normals = [], [], [], [], [], [], []
         for c, r in zip(crops, refine):
-            inp = load_file(str(c))["input"]
+            inp = load_file(str(c))["input"].astype(np.float32)  # f16 with `msos crops --input-f16`
             t = load_file(str(r))
             vo, fo, eo = t["vertex_offsets"], t["face_offsets"], t["edge_offsets"]
             for i in range(len(inp)):
@@ -395,6 +397,8 @@ def to_batch(data: dict[str, np.ndarray], keys: list[str], idx: np.ndarray) -> d
     for k in keys:
         a = data[k][idx]
         t = torch.from_numpy(np.ascontiguousarray(a))
+        if t.dtype == torch.float16:  # `msos crops --input-f16`: stored half, trained in float32
+            t = t.float()
         if t.dtype == torch.float32 and t.dim() == 4:
             t = t.contiguous(memory_format=torch.channels_last)
         batch[k] = t

@@ -17,7 +17,7 @@ import unittest
 
 import numpy as np
 import torch
-from safetensors.numpy import save_file
+from safetensors.numpy import load_file, save_file
 
 SCRIPTS = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(SCRIPTS))
@@ -66,6 +66,33 @@ class MemoryMappedShards(unittest.TestCase):
             self.assertEqual(len(data["input"]), 13)
             with self.assertRaises(IndexError):
                 data["z_noce"][np.array([13])]
+
+    def test_float16_inputs_train_as_float32_and_mix_with_float32_shards(self):
+        # `msos crops --input-f16` shards beside float32 ones: rows come out in float32, a
+        # float32 shard's values exactly, a float16 shard's as their float16 values.
+        with tempfile.TemporaryDirectory() as tmp:
+            folder = pathlib.Path(tmp)
+            want = write_crop_shards(folder, [4, 3])
+            half = dict(want)
+            second = load_file(str(folder / "crops_0001.safetensors"))
+            second["input"] = second["input"].astype(np.float16)
+            save_file(second, str(folder / "crops_0001.safetensors"))
+            half["input"] = np.concatenate([want["input"][:4], want["input"][4:].astype(np.float16).astype(np.float32)])
+            data, _ = train.load_shards(folder, "crops")
+            self.assertEqual(data["input"].dtype, np.float32)
+            idx = np.array([0, 3, 4, 6])
+            batch = train.to_batch(data, ["input", "z_noce"], idx)
+            self.assertEqual(batch["input"].dtype, torch.float32)
+            np.testing.assert_array_equal(batch["input"].numpy(), half["input"][idx])
+            self.assertFalse(np.array_equal(half["input"][4:], want["input"][4:]))  # the half shard was rounded
+            only_half = folder / "only_half"
+            only_half.mkdir()
+            save_file(second, str(only_half / "crops_0000.safetensors"))
+            (only_half / "meta.json").write_text((folder / "meta.json").read_text())
+            data, _ = train.load_shards(only_half, "crops")
+            batch = train.to_batch(data, ["input"], np.array([0, 2]))
+            self.assertEqual(batch["input"].dtype, torch.float32)
+            np.testing.assert_array_equal(batch["input"].numpy(), half["input"][[4, 6]])
 
     def test_a_shard_with_another_crop_size_or_a_missing_tensor_is_refused(self):
         with tempfile.TemporaryDirectory() as tmp:

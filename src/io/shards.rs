@@ -34,6 +34,12 @@ impl Shard {
         self.add(name, Dtype::F32, shape, data.len(), data.iter().flat_map(|v| v.to_le_bytes()).collect())
     }
 
+    /// Adds a float16 tensor (IEEE binary16, each value rounded to nearest from `data`); `data.len()`
+    /// must equal the product of `shape`.
+    pub fn add_f16(&mut self, name: &str, shape: &[usize], data: &[f32]) -> Result<(), IoError> {
+        self.add(name, Dtype::F16, shape, data.len(), data.iter().flat_map(|v| half::f16::from_f32(*v).to_le_bytes()).collect())
+    }
+
     pub fn add_u8(&mut self, name: &str, shape: &[usize], data: &[u8]) -> Result<(), IoError> {
         self.add(name, Dtype::U8, shape, data.len(), data.to_vec())
     }
@@ -107,6 +113,26 @@ mod tests {
         assert_eq!(read.tensor("class_id").unwrap().data(), &6i64.to_le_bytes());
         let (_, header) = safetensors::SafeTensors::read_metadata(&bytes).unwrap();
         assert_eq!(header.metadata().as_ref().unwrap().get("crop_size").map(String::as_str), Some("96"));
+    }
+
+    #[test]
+    fn float16_tensor_reads_back_rounded_to_nearest() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("crops_0000.safetensors");
+        // 1 + 2^-11 lies halfway between 1 and the next binary16 value (1 + 2^-10): ties go to
+        // even, so to 1; 2.64 (about the largest normalised RGB value) is off by less than 2^-10.
+        let values = [0.0_f32, 1.0, -2.5, 1.0 + 2f32.powi(-11), 2.64];
+        let mut shard = Shard::new();
+        shard.add_f16("input", &[5], &values).unwrap();
+        shard.write(&path).unwrap();
+
+        let bytes = std::fs::read(&path).unwrap();
+        let read = safetensors::SafeTensors::deserialize(&bytes).unwrap();
+        let input = read.tensor("input").unwrap();
+        assert_eq!(input.dtype(), Dtype::F16);
+        let got: Vec<f32> = input.data().chunks(2).map(|c| half::f16::from_le_bytes([c[0], c[1]]).to_f32()).collect();
+        assert_eq!(&got[..4], &[0.0, 1.0, -2.5, 1.0]);
+        assert!((got[4] - 2.64).abs() < 2f32.powi(-10), "{}", got[4]);
     }
 
     #[test]

@@ -51,6 +51,10 @@ pub enum PipelineError {
     /// used; the message names the file or flag.
     #[error("{0}")]
     Check(String),
+    /// `msos crops`: a frame, GT mesh or shard that cannot be read, cut or written; the message
+    /// names the file or frame.
+    #[error("{0}")]
+    Shards(String),
     /// The disk (or quota) that holds the outputs is full: a batch run stops rather than fail
     /// every frame after it; the message says what was written and how to go on.
     #[error("{0}")]
@@ -72,7 +76,7 @@ pub fn error_chain(err: &dyn std::error::Error) -> String {
 
 /// A `map_err` closure that wraps an error, with what was being done and all its sources on one
 /// line (`what: error: source…`), into one of the message variants (`PipelineError::Batch`,
-/// `PipelineError::Check`).
+/// `PipelineError::Check`, `PipelineError::Shards`).
 pub(crate) fn with_context<E: std::error::Error>(variant: fn(String) -> PipelineError, what: impl std::fmt::Display) -> impl FnOnce(E) -> PipelineError {
     move |err| variant(format!("{what}: {}", error_chain(&err)))
 }

@@ -136,6 +136,47 @@ fn crops_shard_reads_back_as_the_targets_of_its_frames() {
         differ += usize::from(row != &shard_voxels[k * v * v * v..(k + 1) * v * v * v]);
     }
     assert!(differ > 0, "the ray-frame voxels equal the camera-axes ones for every instance");
+
+    // --input-f16 --no-refine-shards (the 2026-12-24 MSOS shards): the same rows with the input
+    // rounded to float16, no refinement shards, both recorded in meta.json.
+    let half_out = dir.path().join("crops_half");
+    let run = msos_bin()
+        .arg("crops")
+        .arg(&root)
+        .args(["--split", "val", "--out"])
+        .arg(&half_out)
+        .args(["--size", &p.to_string(), "--voxels", &v.to_string(), "--detector", "none", "--min-pixels", &min_pixels.to_string()])
+        .args(["--voxel-frame", "ray", "--input-f16", "--no-refine-shards"])
+        .output()
+        .unwrap();
+    assert_eq!(run.status.code(), Some(0), "{}", text(&run));
+    let half_meta: serde_json::Value = serde_json::from_slice(&std::fs::read(half_out.join("meta.json")).unwrap()).unwrap();
+    assert_eq!((half_meta["input_dtype"].as_str(), half_meta["refine_shards"].as_bool()), (Some("f16"), Some(false)));
+    assert_eq!(ray_meta["input_dtype"].as_str(), Some("f32"));
+    assert!(!half_out.join("refine_0000.safetensors").exists() && ray_out.join("refine_0000.safetensors").exists());
+    let bytes = std::fs::read(half_out.join("crops_0000.safetensors")).unwrap();
+    let half_tensors = SafeTensors::deserialize(&bytes).unwrap();
+    let half_input = half_tensors.tensor("input").unwrap();
+    assert_eq!((half_input.dtype(), half_input.shape()), (safetensors::Dtype::F16, &[n, 4, p, p][..]));
+    let got: Vec<f32> = half_input.data().chunks_exact(2).map(|b| half::f16::from_le_bytes([b[0], b[1]]).to_f32()).collect();
+    let want: Vec<f32> = inputs.iter().map(|&x| half::f16::from_f32(x).to_f32()).collect();
+    assert_eq!(got, want, "the float16 input is the float32 crop rounded to nearest");
+    assert!(inputs.iter().zip(&got).all(|(a, b)| (a - b).abs() < 2e-3), "rounding error above 2e-3");
+    assert_eq!(half_tensors.tensor("voxels").unwrap().data(), ray_shard, "the other tensors are unchanged");
+    assert_eq!(f32s(&half_tensors, "z_noce"), z);
+
+    // --coarse-from builds the refinement shards, so it cannot go with --no-refine-shards.
+    let run = msos_bin()
+        .arg("crops")
+        .arg(&root)
+        .args(["--split", "val", "--out"])
+        .arg(dir.path().join("refused"))
+        .args(["--detector", "none", "--no-refine-shards", "--coarse-from", "models/msos.onnx"])
+        .output()
+        .unwrap();
+    assert_ne!(run.status.code(), Some(0), "{}", text(&run));
+    assert!(String::from_utf8_lossy(&run.stderr).contains("--no-refine-shards"), "{}", text(&run));
+    assert!(!dir.path().join("refused").exists(), "a refused run wrote its output folder");
 }
 
 /// `--coarse-from` with the tiny closed-form `msos/2` model (16 px crops, 4³ voxels whose logits

@@ -1,5 +1,6 @@
 //! Training samples, cut by the same code inference uses: one per GT instance for the MSOS and
-//! NOCS networks, one per frame for the detector. `msos crops` writes them into shards.
+//! NOCS networks, one per frame for the detector. `msos crops` writes them into shards
+//! ([`shards::write_training_shards`]).
 //!
 //! Targets (definitions in [`super::targets`]):
 //! * `voxels`: occupancy `V³` of the GT mesh in the normalised view frame: a voxel is occupied
@@ -18,6 +19,8 @@
 //!   sample on an MSOS network's prediction (`msos crops --coarse-from`), the coarse mesh made
 //!   from its voxel logits and the projection from its `r_norm`, exactly as inference makes them,
 //!   so the refinement learns to correct the network's shapes, not only to smooth voxel steps.
+
+pub mod shards;
 
 use crate::dataset::Frame;
 use crate::dataset::frame::{FrameInstance, MASK_BACKGROUND};

@@ -22,7 +22,9 @@ cargo build --release --locked
 msos=target/release/msos
 
 # mix_sets PREFIX OUT DIR:TAG...: one folder of several sets' PREFIX_*.safetensors shards
-# (symlinks, renamed PREFIX_TAG_*) for one training run, with the last set's meta.json.
+# (symlinks, renamed PREFIX_TAG_*) for one training run, with the last set's meta.json, its
+# frame and instance counts the sums over the sets (the export records the frames). The mixes
+# of the shipped models were made before the sums: their exports got --data-frames.
 mix_sets() {
   local prefix=$1 out=$2 pair
   shift 2
@@ -32,7 +34,12 @@ mix_sets() {
       ln -sf "$(realpath "$f")" "$out/${prefix}_${pair##*:}_$(basename "$f" | sed "s/^${prefix}_//")"
     done
   done
-  cp "${pair%:*}/meta.json" "$out/meta.json"
+  $py - "$out/meta.json" "$@" <<'PY'
+import json, pathlib, sys
+metas = [json.loads((pathlib.Path(p.rsplit(":", 1)[0]) / "meta.json").read_text()) for p in sys.argv[2:]]
+mixed = {**metas[-1], "frames": sum(m["frames"] for m in metas), "instances": sum(m["instances"] for m in metas)}
+pathlib.Path(sys.argv[1]).write_text(json.dumps(mixed, indent=2))
+PY
 }
 
 # mix_shards PREFIX OUT DIR_v1 DIR_v2: the two sets as PREFIX_v1_* and PREFIX_v2_*, with the v2
@@ -125,6 +132,10 @@ $py scripts/train.py --model nocs --data "$work/t12/mix4" --out "$work/t12/runs/
 $py scripts/export_onnx.py --checkpoint "$work/t12/runs/nocs_ft/last.pt" --out "$work/t12/nocs.onnx" --data-seed 2,4,12,14
 $py scripts/train.py --model nocs --data "$work/t12/mix4" --out "$work/n2/runs/nocs_ft2" --epochs 3 --lr 5e-4 --threads 2 --seed 1 \
   --init "$work/t12/nocs.onnx"
+# The shipped nocs model (2026-12-24, second session): that checkpoint fine-tuned 3 more epochs on
+# the same four sets, lr 3e-4, seed 2; ~100 crops/s alone, ~17 min.
+$py scripts/train.py --model nocs --data "$work/t12/mix4" --out "$work/m7/runs/nocs_ft3" --epochs 3 --lr 3e-4 --threads 2 --seed 2 \
+  --init "$work/n2/runs/nocs_ft2/last.pt"
 
 # The shipped msos model (2026-12-21): the msos/2 export above fine-tuned from the ONNX file itself
 # (its checkpoint was lost; train.py --init reads an export, scripts/onnx_import.py) on the four
@@ -173,16 +184,17 @@ mix_sets crops "$work/m6/mix" "$work/m6/crops_v1s4:s4v1" "$work/m6/crops_v2s14:s
 $py scripts/train.py --model msos2 --data "$work/m6/mix" --out "$work/m6/runs/msos3" --epochs 3 --lr 3e-4 --threads 2 --seed 1 \
   --init "$work/m4/runs/msos2_flip/last.pt" --nocs-weight 0 --flip-augment 0.5
 
-# The shipped msos model (2026-12-24; msos/3): that checkpoint fine-tuned 3 more epochs on the same
-# ray-frame crops, lr 1.5e-4, seed 2; ~76 crops/s, 25 min on 2 cores.
+# The msos model of 2026-12-24 (first session; msos/3): that checkpoint fine-tuned 3 more epochs
+# on the same ray-frame crops, lr 1.5e-4, seed 2; ~76 crops/s, 25 min on 2 cores.
 $py scripts/train.py --model msos2 --data "$work/m6/mix" --out "$work/m7/runs/msos3b" --epochs 3 --lr 1.5e-4 --threads 2 --seed 2 \
   --init "$work/m6/runs/msos3/last.pt" --nocs-weight 0 --flip-augment 0.5
-$py scripts/export_onnx.py --checkpoint "$work/m7/runs/msos3b/last.pt" --out models/msos.onnx --data-seed 2,4,12,14
+$py scripts/export_onnx.py --checkpoint "$work/m7/runs/msos3b/last.pt" --out "$work/m7/msos.onnx" --data-seed 2,4,12,14 --data-frames 8920
 
-# The shipped refinement (2026-12-24): the 2026-12-23 recipe from scratch on the meshes cubified
-# from the shipped msos model's predictions on the refinement's two sets; ~32 crops/s, 15 min.
+# The shipped refinement (2026-12-24, first session): the 2026-12-23 recipe from scratch on the
+# meshes cubified from that msos model's predictions on the refinement's two sets; ~32 crops/s,
+# 15 min. (Not retrained for the msos model below.)
 for set in v1 v2; do
-  $msos crops "$work/r2/$set" --split train --out "$work/m7/rcrops_$set" --size 96 --detector none --coarse-from models/msos.onnx
+  $msos crops "$work/r2/$set" --split train --out "$work/m7/rcrops_$set" --size 96 --detector none --coarse-from "$work/m7/msos.onnx"
 done
 mix_shards crops "$work/m7/rmix" "$work/m7/rcrops_v1" "$work/m7/rcrops_v2"
 mix_shards refine "$work/m7/rmix" "$work/m7/rcrops_v1" "$work/m7/rcrops_v2"
@@ -190,11 +202,32 @@ $py scripts/train.py --model refine --data "$work/m7/rmix" --out "$work/m7/runs/
   --seed 0 --hidden 32 --laplacian-weight 6
 $py scripts/export_onnx.py --checkpoint "$work/m7/runs/refine/last.pt" --out models/refine.onnx --data-seed 4,14
 
+# The shipped msos model (2026-12-24, second session; msos/3): three more sets, 11,200 frames
+# (20,120 in all, 12,600 of them synth v2), cut with float16 inputs and no refinement shards
+# (0.6x the disk of the older shards; the frames themselves can go once cut), then that
+# checkpoint fine-tuned 3 epochs on all seven sets, lr 1.5e-4, seed 3; ~64 crops/s, ~60 min.
+$msos synth --out "$work/m8/v1s5" --split train --scenes 2000 --frames-per-scene 2 --seed 5 --style v1
+for seed in 15 16; do
+  $msos synth --out "$work/m8/v2s$seed" --split train --scenes 1800 --frames-per-scene 2 --seed $seed \
+    --photos "$work/photos" --focal-px 400:1600
+done
+for set in v1s5 v2s15 v2s16; do
+  $msos crops "$work/m8/$set" --split train --out "$work/m8/crops_$set" --size 128 --detector none --voxel-frame ray \
+    --input-f16 --no-refine-shards
+done
+mix_sets crops "$work/m8/mix" "$work/m6/crops_v1s4:s4v1" "$work/m6/crops_v2s14:s14v2" "$work/m6/crops_v1s2:s2v1" \
+  "$work/m6/crops_v2s12:s12v2" "$work/m8/crops_v1s5:s5v1" "$work/m8/crops_v2s15:s15v2" "$work/m8/crops_v2s16:s16v2"
+$py scripts/train.py --model msos2 --data "$work/m8/mix" --out "$work/m8/runs/msos4" --epochs 3 --lr 1.5e-4 --threads 2 --seed 3 \
+  --init "$work/m7/runs/msos3b/last.pt" --nocs-weight 0 --flip-augment 0.5
+$py scripts/export_onnx.py --checkpoint "$work/m8/runs/msos4/last.pt" --out models/msos.onnx --data-seed 2,4,5,12,14,15,16 \
+  --data-frames 20120
+
+
 # Not shipped (models/README.md, "NOCS at 128 px"): the shipped NOCS checkpoint fine-tuned 3 epochs
 # on the ray-frame mix's 128 px crops (its NOCS targets do not depend on the voxel frame):
 #   $py scripts/train.py --model nocs --data "$work/m6/mix" --out "$work/m7/runs/nocs128" --epochs 3 --lr 5e-4 --threads 2 --seed 2 \
 #     --init "$work/n2/runs/nocs_ft2/last.pt"
-$py scripts/export_onnx.py --checkpoint "$work/n2/runs/nocs_ft2/last.pt" --out models/nocs.onnx --data-seed 2,4,12,14
+$py scripts/export_onnx.py --checkpoint "$work/m7/runs/nocs_ft3/last.pt" --out models/nocs.onnx --data-seed 2,4,12,14 --data-frames 8920
 $py scripts/export_onnx.py --checkpoint "$work/runs/detector_ft2/last.pt" --out models/detector.onnx --data-seed $train_seed
 $py scripts/export_onnx.py --checkpoint "$work/runs/detector2_s3/last.pt" --out models/detector2/detector.onnx --data-seed 3,13
 $msos check-models "$work/synth_val" --split val --models models --json "$work/val_metrics.json"

@@ -189,17 +189,18 @@ const UPRIGHT_DEG: f64 = 20.0;
 /// Up axes further than this from the up read off the photo are a broken pose (one on its side
 /// is 90° off). The near top-down bowl, a known failure (a teardrop bowl seen from above, like no
 /// bowl family of the synthetic data), has stood 30.9–41.7° off with the models of 2026-12-23
-/// and 2026-12-24; this bound was 40° until the shipped MSOS model of 2026-12-24 took it to 40.9°.
-const BROKEN_UP_DEG: f64 = 45.0;
+/// and 2026-12-24; the bound went to 45° for the 40.9° of the first 2026-12-24 model and is back
+/// at 40° with the shipped one (36.9°).
+const BROKEN_UP_DEG: f64 = 40.0;
 
 /// The shipped models on the real photographs with hand-drawn masks
 /// (`tests/data/photos/positives`, RGB, intrinsics from EXIF or the guess): every object gets a
 /// metric size within its category's real range, none is tilted about its viewing ray by more
 /// than 15°, none stands more than [`BROKEN_UP_DEG`] off the up read off the photo, and at least
-/// 2 of the 4 are within [`UPRIGHT_DEG`]. The shipped models give 277 mm (the wine bottle's
-/// height; real ~300), 182 mm (the bowl's rim), 151 mm (the mug's height), 120 mm (the SLR's
-/// width), up axes 7.2°, 40.9° (the bowl, seen from nearly straight above, is taken as seen from
-/// 34°), 17.0° and 7.4° off, rolls within 10° (`models/README.md`, "Real photographs").
+/// 2 of the 4 are within [`UPRIGHT_DEG`]. The shipped models give 280 mm (the wine bottle's
+/// height; real ~300), 188 mm (the bowl's rim), 126 mm (the mug's height), 105 mm (the SLR's
+/// width), up axes 4.3°, 36.9° (the bowl, seen from nearly straight above, is taken as seen from
+/// 39°), 10.3° and 4.5° off, rolls within 14.3° (`models/README.md`, "Real photographs").
 #[test]
 fn real_photographs_get_real_sizes_and_mostly_upright_poses() {
     use msos::pipeline::predict::{DetectorChoice, LoadedModels, ModelsRequest};

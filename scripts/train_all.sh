@@ -227,6 +227,9 @@ $py scripts/export_onnx.py --checkpoint "$work/m8/runs/msos4/last.pt" --out mode
 # on the ray-frame mix's 128 px crops (its NOCS targets do not depend on the voxel frame):
 #   $py scripts/train.py --model nocs --data "$work/m6/mix" --out "$work/m7/runs/nocs128" --epochs 3 --lr 5e-4 --threads 2 --seed 2 \
 #     --init "$work/n2/runs/nocs_ft2/last.pt"
+# Not shipped (models/README.md, "The NOCS network on all seven sets"): that checkpoint 2 epochs on
+# the seven sets of the msos model cut at 96 px (--input-f16 --no-refine-shards), lr 3e-4, seed 4;
+# better on the synthetic sets, worse on the real photographs (a roll past the test's bound).
 $py scripts/export_onnx.py --checkpoint "$work/m7/runs/nocs_ft3/last.pt" --out models/nocs.onnx --data-seed 2,4,12,14 --data-frames 8920
 $py scripts/export_onnx.py --checkpoint "$work/runs/detector_ft2/last.pt" --out models/detector.onnx --data-seed $train_seed
 $py scripts/export_onnx.py --checkpoint "$work/runs/detector2_s3/last.pt" --out models/detector2/detector.onnx --data-seed 3,13

@@ -167,9 +167,6 @@ pub fn run(args: CropsArgs) -> anyhow::Result<super::ExitCode> {
     }
     let spec = DatasetSpec::open(&args.dataset, &args.split, args.layout.map(DatasetKind::from)).with_context(|| format!("data set {}", args.dataset.display()))?;
     let frames = list_frames(&spec).with_context(|| format!("listing frames of {}", spec.split_dir.display()))?;
-    if frames.is_empty() {
-        bail!("no frames in {}", spec.split_dir.display());
-    }
     let config = ShardsConfig {
         sample: SampleConfig { crop: CropConfig::new(args.size), voxel_size: args.voxels, min_pixels: args.min_pixels, voxel_frame: args.voxel_frame.into() },
         detector: args.detector.into(),

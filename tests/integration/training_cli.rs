@@ -32,6 +32,11 @@ fn synth_set(dir: &Path, seed: u64) -> PathBuf {
     root
 }
 
+/// `msos crops ROOT --split val --out OUT ARGS…` through the binary.
+fn crops(root: &Path, out: &Path, args: &[&str]) -> Output {
+    msos_bin().arg("crops").arg(root).args(["--split", "val", "--out"]).arg(out).args(args).output().unwrap()
+}
+
 fn f32s(tensors: &SafeTensors, name: &str) -> Vec<f32> {
     let view = tensors.tensor(name).unwrap_or_else(|err| panic!("{name}: {err}"));
     view.data().chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect()
@@ -43,14 +48,8 @@ fn crops_shard_reads_back_as_the_targets_of_its_frames() {
     let root = synth_set(dir.path(), 5);
     let out = dir.path().join("crops");
     let (p, v, min_pixels) = (32usize, 16usize, 150usize);
-    let run = msos_bin()
-        .arg("crops")
-        .arg(&root)
-        .args(["--split", "val", "--out"])
-        .arg(&out)
-        .args(["--size", &p.to_string(), "--voxels", &v.to_string(), "--detector-size", "160x128", "--min-pixels", &min_pixels.to_string()])
-        .output()
-        .unwrap();
+    let (p_arg, v_arg, min_arg) = (p.to_string(), v.to_string(), min_pixels.to_string());
+    let run = crops(&root, &out, &["--size", &p_arg, "--voxels", &v_arg, "--detector-size", "160x128", "--min-pixels", &min_arg]);
     assert_eq!(run.status.code(), Some(0), "{}", text(&run));
     let bytes = std::fs::read(out.join("crops_0000.safetensors")).unwrap();
     let tensors = SafeTensors::deserialize(&bytes).unwrap();
@@ -114,14 +113,7 @@ fn crops_shard_reads_back_as_the_targets_of_its_frames() {
     // --voxel-frame ray (msos/3's targets): the same crops, the voxels of the mesh turned into
     // each window's ray frame, recorded in meta.json.
     let ray_out = dir.path().join("crops_ray");
-    let run = msos_bin()
-        .arg("crops")
-        .arg(&root)
-        .args(["--split", "val", "--out"])
-        .arg(&ray_out)
-        .args(["--size", &p.to_string(), "--voxels", &v.to_string(), "--detector", "none", "--min-pixels", &min_pixels.to_string(), "--voxel-frame", "ray"])
-        .output()
-        .unwrap();
+    let run = crops(&root, &ray_out, &["--size", &p_arg, "--voxels", &v_arg, "--detector", "none", "--min-pixels", &min_arg, "--voxel-frame", "ray"]);
     assert_eq!(run.status.code(), Some(0), "{}", text(&run));
     let ray_meta: serde_json::Value = serde_json::from_slice(&std::fs::read(ray_out.join("meta.json")).unwrap()).unwrap();
     assert_eq!(ray_meta["voxel_frame"].as_str(), Some("ray"));
@@ -140,15 +132,8 @@ fn crops_shard_reads_back_as_the_targets_of_its_frames() {
     // --input-f16 --no-refine-shards (the 2026-12-24 MSOS shards): the same rows with the input
     // rounded to float16, no refinement shards, both recorded in meta.json.
     let half_out = dir.path().join("crops_half");
-    let run = msos_bin()
-        .arg("crops")
-        .arg(&root)
-        .args(["--split", "val", "--out"])
-        .arg(&half_out)
-        .args(["--size", &p.to_string(), "--voxels", &v.to_string(), "--detector", "none", "--min-pixels", &min_pixels.to_string()])
-        .args(["--voxel-frame", "ray", "--input-f16", "--no-refine-shards"])
-        .output()
-        .unwrap();
+    let half_args = ["--size", &p_arg, "--voxels", &v_arg, "--detector", "none", "--min-pixels", &min_arg, "--voxel-frame", "ray", "--input-f16", "--no-refine-shards"];
+    let run = crops(&root, &half_out, &half_args);
     assert_eq!(run.status.code(), Some(0), "{}", text(&run));
     let half_meta: serde_json::Value = serde_json::from_slice(&std::fs::read(half_out.join("meta.json")).unwrap()).unwrap();
     assert_eq!((half_meta["input_dtype"].as_str(), half_meta["refine_shards"].as_bool()), (Some("f16"), Some(false)));
@@ -166,14 +151,7 @@ fn crops_shard_reads_back_as_the_targets_of_its_frames() {
     assert_eq!(f32s(&half_tensors, "z_noce"), z);
 
     // --coarse-from builds the refinement shards, so it cannot go with --no-refine-shards.
-    let run = msos_bin()
-        .arg("crops")
-        .arg(&root)
-        .args(["--split", "val", "--out"])
-        .arg(dir.path().join("refused"))
-        .args(["--detector", "none", "--no-refine-shards", "--coarse-from", "models/msos.onnx"])
-        .output()
-        .unwrap();
+    let run = crops(&root, &dir.path().join("refused"), &["--detector", "none", "--no-refine-shards", "--coarse-from", "models/msos.onnx"]);
     assert_ne!(run.status.code(), Some(0), "{}", text(&run));
     assert!(String::from_utf8_lossy(&run.stderr).contains("--no-refine-shards"), "{}", text(&run));
     assert!(!dir.path().join("refused").exists(), "a refused run wrote its output folder");
@@ -202,15 +180,7 @@ fn coarse_meshes_from_a_model_are_its_predictions_cubified() {
     let out = dir.path().join("crops");
     let (p, v) = (32usize, 4usize);
     let model = crate::common::data_path(&["onnx", "tiny_msos_v2.onnx"]);
-    let run = msos_bin()
-        .arg("crops")
-        .arg(&root)
-        .args(["--split", "val", "--out"])
-        .arg(&out)
-        .args(["--size", &p.to_string(), "--voxels", &v.to_string(), "--detector", "none", "--coarse-from"])
-        .arg(&model)
-        .output()
-        .unwrap();
+    let run = crops(&root, &out, &["--size", &p.to_string(), "--voxels", &v.to_string(), "--detector", "none", "--coarse-from", model.to_str().unwrap()]);
     assert_eq!(run.status.code(), Some(0), "{}", text(&run));
     let meta: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("meta.json")).unwrap()).unwrap();
 

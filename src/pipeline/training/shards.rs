@@ -23,6 +23,7 @@ use crate::dataset::obj_models::read_model_mesh;
 use crate::dataset::FrameId;
 use crate::io::atomic::write_atomic;
 use crate::io::shards::Shard;
+use crate::io::IoError;
 use crate::pipeline::crop::{INPUT_CHANNELS, RGB_MEAN, RGB_STD};
 use crate::pipeline::error::with_context;
 use crate::pipeline::models::msos::MsosModel;
@@ -85,7 +86,6 @@ pub enum CoarseMeshes<'a> {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ShardsSummary {
     pub frames: usize,
-    pub shards: usize,
     /// Rows of the crops shards.
     pub instances: usize,
     /// GT instances left out: mask smaller than the floor, or no GT pose.
@@ -127,7 +127,7 @@ pub fn write_training_shards(
     let shape = ShapeConfig::default();
     let (width, height) = config.detector_size_px;
 
-    let mut summary = ShardsSummary { frames: frames.len(), shards: 0, instances: 0, skipped_instances: 0, no_predicted_shape: 0 };
+    let mut summary = ShardsSummary { frames: frames.len(), instances: 0, skipped_instances: 0, no_predicted_shape: 0 };
     for (shard_index, chunk) in frames.chunks(config.frames_per_shard).enumerate() {
         let per_frame = chunk
             .par_iter()
@@ -145,23 +145,23 @@ pub fn write_training_shards(
             crops.extend(frame.instances);
             detector.push(frame.detector);
         }
-        let write = |shard: Shard, prefix: &str| {
+        // A shard builder fails only when a tensor's values do not fill its shape.
+        let write = |shard: Result<Shard, IoError>, prefix: &str| {
             let path = out.join(format!("{prefix}_{shard_index:04}.safetensors"));
-            shard.write(&path).map_err(shards_error(format!("writing {}", path.display())))
+            shard.map_err(shards_error(format!("building {}", path.display())))?.write(&path).map_err(shards_error(format!("writing {}", path.display())))
         };
         match config.detector {
-            DetectorShards::V1 => write(detector_shard_v1(&detector, width, height)?, "detector")?,
-            DetectorShards::V2 => write(detector_shard_v2(&detector, width, height)?, "detector2")?,
+            DetectorShards::V1 => write(detector_shard_v1(&detector, width, height), "detector")?,
+            DetectorShards::V2 => write(detector_shard_v2(&detector, width, height), "detector2")?,
             DetectorShards::None => {}
         }
         if config.instances {
             summary.instances += crops.len();
-            write(crops_shard(&crops, &config.sample, config.input_f16)?, "crops")?;
+            write(crops_shard(&crops, &config.sample, config.input_f16), "crops")?;
             if config.refine {
-                write(refine_shard(&crops)?, "refine")?;
+                write(refine_shard(&crops), "refine")?;
             }
         }
-        summary.shards += 1;
     }
 
     let meta = serde_json::json!({
@@ -258,35 +258,30 @@ fn frame_samples(
     Ok(out)
 }
 
-/// A shard's tensor that could not be added (its values do not fill its shape).
-fn adding(err: crate::io::IoError) -> PipelineError {
-    PipelineError::Shards(format!("building a shard: {err}"))
-}
-
-fn detector_shard_v1(samples: &[DetectorSamples], w: usize, h: usize) -> Result<Shard, PipelineError> {
+fn detector_shard_v1(samples: &[DetectorSamples], w: usize, h: usize) -> Result<Shard, IoError> {
     let samples: Vec<&DetectorSample> = samples.iter().filter_map(|s| if let DetectorSamples::V1(s) = s { Some(s) } else { None }).collect();
     let n = samples.len();
     let mut shard = Shard::new();
-    shard.add_f32("image", &[n, 3, h, w], &samples.iter().flat_map(|s| s.image.iter().copied()).collect::<Vec<_>>()).map_err(adding)?;
-    shard.add_u8("labels", &[n, h, w], &samples.iter().flat_map(|s| s.labels.iter().copied()).collect::<Vec<_>>()).map_err(adding)?;
-    shard.add_u8("boundary", &[n, h, w], &samples.iter().flat_map(|s| s.boundary.iter().copied()).collect::<Vec<_>>()).map_err(adding)?;
+    shard.add_f32("image", &[n, 3, h, w], &samples.iter().flat_map(|s| s.image.iter().copied()).collect::<Vec<_>>())?;
+    shard.add_u8("labels", &[n, h, w], &samples.iter().flat_map(|s| s.labels.iter().copied()).collect::<Vec<_>>())?;
+    shard.add_u8("boundary", &[n, h, w], &samples.iter().flat_map(|s| s.boundary.iter().copied()).collect::<Vec<_>>())?;
     Ok(shard)
 }
 
-fn detector_shard_v2(samples: &[DetectorSamples], w: usize, h: usize) -> Result<Shard, PipelineError> {
+fn detector_shard_v2(samples: &[DetectorSamples], w: usize, h: usize) -> Result<Shard, IoError> {
     let samples: Vec<&DetectorSampleV2> = samples.iter().filter_map(|s| if let DetectorSamples::V2(s) = s { Some(s) } else { None }).collect();
     let n = samples.len();
     let mut shard = Shard::new();
-    shard.add_u8("image", &[n, h, w, 3], &samples.iter().flat_map(|s| s.image.iter().copied()).collect::<Vec<_>>()).map_err(adding)?;
-    shard.add_u8("instances", &[n, h, w], &samples.iter().flat_map(|s| s.instances.iter().copied()).collect::<Vec<_>>()).map_err(adding)?;
+    shard.add_u8("image", &[n, h, w, 3], &samples.iter().flat_map(|s| s.image.iter().copied()).collect::<Vec<_>>())?;
+    shard.add_u8("instances", &[n, h, w], &samples.iter().flat_map(|s| s.instances.iter().copied()).collect::<Vec<_>>())?;
     shard
         .add_u8("classes", &[n, MAX_DETECTOR_INSTANCES + 1], &samples.iter().flat_map(|s| s.classes.iter().copied()).collect::<Vec<_>>())
-        .map_err(adding)?;
-    shard.add_i64("content", &[n, 2], &samples.iter().flat_map(|s| s.content.map(i64::from)).collect::<Vec<_>>()).map_err(adding)?;
+        ?;
+    shard.add_i64("content", &[n, 2], &samples.iter().flat_map(|s| s.content.map(i64::from)).collect::<Vec<_>>())?;
     Ok(shard)
 }
 
-fn crops_shard(crops: &[InstanceSample], config: &SampleConfig, input_f16: bool) -> Result<Shard, PipelineError> {
+fn crops_shard(crops: &[InstanceSample], config: &SampleConfig, input_f16: bool) -> Result<Shard, IoError> {
     let (n, p, v) = (crops.len(), config.crop.size_px, config.voxel_size);
     let mut shard = Shard::new();
     let cat_f32 = |f: fn(&InstanceSample) -> &[f32]| crops.iter().flat_map(|c| f(c).iter().copied()).collect::<Vec<f32>>();
@@ -294,27 +289,27 @@ fn crops_shard(crops: &[InstanceSample], config: &SampleConfig, input_f16: bool)
     let scalar = |f: fn(&InstanceSample) -> f32| crops.iter().map(f).collect::<Vec<f32>>();
     let input_shape = [n, INPUT_CHANNELS, p, p];
     if input_f16 {
-        shard.add_f16("input", &input_shape, &cat_f32(|c| &c.input)).map_err(adding)?;
+        shard.add_f16("input", &input_shape, &cat_f32(|c| &c.input))?;
     } else {
-        shard.add_f32("input", &input_shape, &cat_f32(|c| &c.input)).map_err(adding)?;
+        shard.add_f32("input", &input_shape, &cat_f32(|c| &c.input))?;
     }
-    shard.add_i64("class_id", &[n], &crops.iter().map(|c| i64::from(c.class_id)).collect::<Vec<_>>()).map_err(adding)?;
-    shard.add_u8("handle_visible", &[n], &crops.iter().map(|c| u8::from(c.handle_visible)).collect::<Vec<_>>()).map_err(adding)?;
-    shard.add_u8("voxels", &[n, v, v, v], &cat_u8(|c| &c.voxels)).map_err(adding)?;
-    shard.add_u8("nocs", &[n, 3, p, p], &cat_u8(|c| &c.nocs)).map_err(adding)?;
-    shard.add_u8("nocs_valid", &[n, p, p], &cat_u8(|c| &c.nocs_valid)).map_err(adding)?;
-    shard.add_f32("z_noce", &[n], &scalar(|c| c.z_noce)).map_err(adding)?;
-    shard.add_f32("r_norm", &[n], &scalar(|c| c.r_norm)).map_err(adding)?;
-    shard.add_f32("depth_m", &[n], &scalar(|c| c.depth_m)).map_err(adding)?;
-    shard.add_f32("radius_m", &[n], &scalar(|c| c.radius_m)).map_err(adding)?;
-    shard.add_f32("tau", &[n], &scalar(|c| c.tau)).map_err(adding)?;
-    shard.add_f32("focal_px", &[n], &scalar(|c| c.focal_px)).map_err(adding)?;
+    shard.add_i64("class_id", &[n], &crops.iter().map(|c| i64::from(c.class_id)).collect::<Vec<_>>())?;
+    shard.add_u8("handle_visible", &[n], &crops.iter().map(|c| u8::from(c.handle_visible)).collect::<Vec<_>>())?;
+    shard.add_u8("voxels", &[n, v, v, v], &cat_u8(|c| &c.voxels))?;
+    shard.add_u8("nocs", &[n, 3, p, p], &cat_u8(|c| &c.nocs))?;
+    shard.add_u8("nocs_valid", &[n, p, p], &cat_u8(|c| &c.nocs_valid))?;
+    shard.add_f32("z_noce", &[n], &scalar(|c| c.z_noce))?;
+    shard.add_f32("r_norm", &[n], &scalar(|c| c.r_norm))?;
+    shard.add_f32("depth_m", &[n], &scalar(|c| c.depth_m))?;
+    shard.add_f32("radius_m", &[n], &scalar(|c| c.radius_m))?;
+    shard.add_f32("tau", &[n], &scalar(|c| c.tau))?;
+    shard.add_f32("focal_px", &[n], &scalar(|c| c.focal_px))?;
     Ok(shard)
 }
 
 /// The refinement stage's tensors of a shard, row `i` belonging to row `i` of the crops shard.
 /// Meshes differ in size, so they are concatenated with offsets (`[N + 1]`, the first 0).
-fn refine_shard(crops: &[InstanceSample]) -> Result<Shard, PipelineError> {
+fn refine_shard(crops: &[InstanceSample]) -> Result<Shard, IoError> {
     let n = crops.len();
     let mut shard = Shard::new();
     let offsets = |count: fn(&InstanceSample) -> usize| {
@@ -330,15 +325,15 @@ fn refine_shard(crops: &[InstanceSample]) -> Result<Shard, PipelineError> {
     let cat_f32 = |f: fn(&InstanceSample) -> &[f32]| crops.iter().flat_map(|c| f(c).iter().copied()).collect::<Vec<f32>>();
     let cat_i32 = |f: fn(&InstanceSample) -> &[i32]| crops.iter().flat_map(|c| f(c).iter().copied()).collect::<Vec<i32>>();
     let samples = REFINE_TARGET_SAMPLES;
-    shard.add_f32("coarse_vertices", &[total(&vertex_offsets), 3], &cat_f32(|c| &c.refine.coarse_vertices)).map_err(adding)?;
-    shard.add_i32("coarse_faces", &[total(&face_offsets), 3], &cat_i32(|c| &c.refine.coarse_faces)).map_err(adding)?;
-    shard.add_i32("coarse_edges", &[total(&edge_offsets), 2], &cat_i32(|c| &c.refine.coarse_edges)).map_err(adding)?;
-    shard.add_i64("vertex_offsets", &[n + 1], &vertex_offsets).map_err(adding)?;
-    shard.add_i64("face_offsets", &[n + 1], &face_offsets).map_err(adding)?;
-    shard.add_i64("edge_offsets", &[n + 1], &edge_offsets).map_err(adding)?;
-    shard.add_f32("projection", &[n, 5], &cat_f32(|c| &c.refine.projection)).map_err(adding)?;
-    shard.add_f32("target_points", &[n, samples, 3], &cat_f32(|c| &c.refine.target_points)).map_err(adding)?;
-    shard.add_f32("target_normals", &[n, samples, 3], &cat_f32(|c| &c.refine.target_normals)).map_err(adding)?;
+    shard.add_f32("coarse_vertices", &[total(&vertex_offsets), 3], &cat_f32(|c| &c.refine.coarse_vertices))?;
+    shard.add_i32("coarse_faces", &[total(&face_offsets), 3], &cat_i32(|c| &c.refine.coarse_faces))?;
+    shard.add_i32("coarse_edges", &[total(&edge_offsets), 2], &cat_i32(|c| &c.refine.coarse_edges))?;
+    shard.add_i64("vertex_offsets", &[n + 1], &vertex_offsets)?;
+    shard.add_i64("face_offsets", &[n + 1], &face_offsets)?;
+    shard.add_i64("edge_offsets", &[n + 1], &edge_offsets)?;
+    shard.add_f32("projection", &[n, 5], &cat_f32(|c| &c.refine.projection))?;
+    shard.add_f32("target_points", &[n, samples, 3], &cat_f32(|c| &c.refine.target_points))?;
+    shard.add_f32("target_normals", &[n, samples, 3], &cat_f32(|c| &c.refine.target_normals))?;
     Ok(shard)
 }
 

@@ -136,6 +136,9 @@ def main() -> None:
     ap.add_argument("--nocs-decode", choices=nets.NocsNet.DECODINGS, default="peak",
                     help="a binned NOCS head's decoding (msos_nets.decode_bins); ignored for other models")
     ap.add_argument("--data-seed", help="the `msos synth --seed` of the training data (default: what the shards record)")
+    ap.add_argument("--foreground-margin", type=float,
+                    help="detector2: `msos.foreground_margin`, the logit margin of the foreground test (models/README.md: "
+                         "calibrate it with scripts/calibrate_detector2.sh; not written when left out, which msos reads as 0)")
     ap.add_argument("--data-frames", type=int,
                     help="the training data's frame count (default: what the shards' meta.json recorded; a folder mixing "
                          "several sets made before train_all.sh summed them records the last set's alone)")
@@ -199,6 +202,8 @@ def main() -> None:
         props["msos.size_multiple"] = str(nets.DetectorNetV2.SIZE_MULTIPLE)
         props["msos.output_stride"] = str(nets.DetectorNetV2.STRIDE)
         props["msos.score_threshold"] = str(DETECTOR2_SCORE_THRESHOLD)
+        if args.foreground_margin is not None:
+            props["msos.foreground_margin"] = str(args.foreground_margin)
         props["msos.negatives"] = str(meta.get("negatives"))
     keys = ("rgb_mean", "rgb_std") if name == "detector2" else ("crop_size", "crop_margin", "voxel_size", "rgb_mean", "rgb_std", "image_height", "image_width")
     for key in keys:

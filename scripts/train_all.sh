@@ -223,6 +223,20 @@ $py scripts/export_onnx.py --checkpoint "$work/m8/runs/msos4/last.pt" --out mode
   --data-frames 20120
 
 
+# Not shipped (models/README.md, "MSOS trained on perturbed masks"): the four older sets cut again
+# with detector-like mask errors, then the shipped checkpoint 2 epochs on them and the three newer
+# GT-mask sets (a), then 1 epoch on all eleven (b); better with detector/2 masks, a real photo's
+# up axis past the test's bound.
+#   for pair in synth_train2:v1s2:2 r2/v1:v1s4:4 t12/v2:v2s12:12 r2/v2:v2s14:14; do
+#     IFS=: read -r set tag seed <<< "$pair"
+#     $msos crops "$work/$set" --split train --out "$work/m9/ncrops_$tag" --size 128 --detector none --voxel-frame ray \
+#       --input-f16 --no-refine-shards --mask-noise 1.0 --mask-noise-seed $seed
+#   done
+#   mix_sets crops "$work/m9/mix" "$work/m8/crops_v1s5:s5v1" "$work/m8/crops_v2s15:s15v2" "$work/m8/crops_v2s16:s16v2" \
+#     "$work/m9/ncrops_v1s2:n2v1" "$work/m9/ncrops_v1s4:n4v1" "$work/m9/ncrops_v2s12:n12v2" "$work/m9/ncrops_v2s14:n14v2"
+#   $py scripts/train.py --model msos2 --data "$work/m9/mix" --out "$work/m9/runs/msos5" --epochs 2 --lr 1e-4 --threads 2 --seed 5 \
+#     --init "$work/m8/runs/msos4/last.pt" --nocs-weight 0 --flip-augment 0.5
+#   (b): the same with all eleven sets in "$work/m9/mix11", --epochs 1 --lr 7e-5 --seed 6 --init "$work/m9/runs/msos5/last.pt"
 # Not shipped (models/README.md, "NOCS at 128 px"): the shipped NOCS checkpoint fine-tuned 3 epochs
 # on the ray-frame mix's 128 px crops (its NOCS targets do not depend on the voxel frame):
 #   $py scripts/train.py --model nocs --data "$work/m6/mix" --out "$work/m7/runs/nocs128" --epochs 3 --lr 5e-4 --threads 2 --seed 2 \
@@ -233,5 +247,8 @@ $py scripts/export_onnx.py --checkpoint "$work/m8/runs/msos4/last.pt" --out mode
 $py scripts/export_onnx.py --checkpoint "$work/m7/runs/nocs_ft3/last.pt" --out models/nocs.onnx --data-seed 2,4,12,14 --data-frames 8920
 $py scripts/export_onnx.py --checkpoint "$work/runs/detector_ft2/last.pt" --out models/detector.onnx --data-seed $train_seed
 $py scripts/export_onnx.py --checkpoint "$work/runs/detector2_s3/last.pt" --out models/detector2/detector.onnx --data-seed 3,13
+# Its foreground margin, calibrated on frames of seeds 2201/2202 (models/README.md, "detector/2's
+# foreground margin"; the calibration table: bash scripts/calibrate_detector2.sh).
+$py scripts/set_onnx_metadata.py models/detector2/detector.onnx models/detector2/detector.onnx msos.foreground_margin=3.0
 $msos check-models "$work/synth_val" --split val --models models --json "$work/val_metrics.json"
 sha256sum models/*.onnx models/detector2/detector.onnx

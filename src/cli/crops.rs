@@ -15,6 +15,7 @@ use crate::pipeline::models::msos::MsosModel;
 use crate::pipeline::runtime::{Device, Runtime, RuntimeConfig};
 use crate::pipeline::targets::VoxelFrame;
 use crate::pipeline::training::shards::{write_training_shards, CoarseMeshes, DetectorShards, ShardSource, ShardsConfig};
+use crate::pipeline::training::mask_noise::MaskNoise;
 use crate::pipeline::training::SampleConfig;
 
 /// Write training shards (safetensors) from a data set: `msos synth` output, CAMERA25 or REAL275.
@@ -112,6 +113,17 @@ pub struct CropsArgs {
     /// over a third of the bytes (the MSOS and NOCS networks read `crops_NNNN` alone).
     #[arg(long)]
     pub no_refine_shards: bool,
+    /// Perturb this share (0 to 1) of the instances' input masks as a detector errs: each edge
+    /// moved out by up to ~16 % of the box side or in by up to ~4 %, smoothed and made blocky (a
+    /// 1–8 px grid), shifted by up to 3 % (src/pipeline/training/mask_noise.rs). The crop window follows the
+    /// perturbed mask and the targets follow the window, so the network learns to read the
+    /// object's extent from the image, not from the mask. Seeded by --mask-noise-seed, the frame
+    /// and the instance. Not with --coarse-from.
+    #[arg(long, value_name = "P")]
+    pub mask_noise: Option<f64>,
+    /// Seed of --mask-noise.
+    #[arg(long, default_value_t = 0)]
+    pub mask_noise_seed: u64,
     /// ONNX Runtime library (file or folder) for --coarse-from; default as msos predict finds it.
     #[arg(long, value_name = "PATH")]
     pub ort_lib: Option<PathBuf>,
@@ -162,13 +174,24 @@ pub fn run(args: CropsArgs) -> anyhow::Result<super::ExitCode> {
     if args.voxels == 0 || args.frames_per_shard == 0 {
         bail!("--voxels and --frames-per-shard must be positive");
     }
+    if let Some(p) = args.mask_noise
+        && !(0.0..=1.0).contains(&p)
+    {
+        bail!("--mask-noise is a share of the instances, in [0, 1]; got {p}");
+    }
+    if args.mask_noise.is_some() && args.coarse_from.is_some() {
+        bail!("--coarse-from cuts the predicted meshes' crops from the GT masks: it cannot be combined with --mask-noise");
+    }
     if args.no_refine_shards && args.coarse_from.is_some() {
         bail!("--coarse-from makes the refinement shards' meshes; with --no-refine-shards there are none");
     }
     let spec = DatasetSpec::open(&args.dataset, &args.split, args.layout.map(DatasetKind::from)).with_context(|| format!("data set {}", args.dataset.display()))?;
     let frames = list_frames(&spec).with_context(|| format!("listing frames of {}", spec.split_dir.display()))?;
     let config = ShardsConfig {
-        sample: SampleConfig { crop: CropConfig::new(args.size), voxel_size: args.voxels, min_pixels: args.min_pixels, voxel_frame: args.voxel_frame.into() },
+        sample: SampleConfig { crop: CropConfig::new(args.size), voxel_size: args.voxels, min_pixels: args.min_pixels,
+            voxel_frame: args.voxel_frame.into(),
+            mask_noise: args.mask_noise.map(|probability| MaskNoise { probability, seed: args.mask_noise_seed }),
+        },
         detector: args.detector.into(),
         detector_size_px,
         instances: !args.no_instances,
@@ -198,9 +221,10 @@ pub fn run(args: CropsArgs) -> anyhow::Result<super::ExitCode> {
     let source = ShardSource { root: &args.dataset, split: &args.split, spec: &spec, frames: &frames };
     let summary = write_training_shards(&source, &args.out, &config, coarse, &|| progress.inc(1))?;
     progress.finish_and_clear();
+    let perturbed = if args.mask_noise.is_some() { format!(", {} with a perturbed mask", summary.perturbed_masks) } else { String::new() };
     let unpredicted = if coarse_model.is_some() { format!(", {} without a predicted mesh", summary.no_predicted_shape) } else { String::new() };
     println!(
-        "wrote {} instance crops ({} skipped{unpredicted}) and {} detector frames to {} in {:.1} s",
+        "wrote {} instance crops ({} skipped{unpredicted}{perturbed}) and {} detector frames to {} in {:.1} s",
         summary.instances,
         summary.skipped_instances,
         summary.frames,

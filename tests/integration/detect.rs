@@ -67,7 +67,11 @@ fn detect_round_trip(models: &std::path::Path, contract: &str) {
     // In process, the same detector on the same images.
     let detector = DetectorModel::load(runtime(), &models.join("detector.onnx")).unwrap();
     let kind = match detector.kind() {
-        msos::pipeline::models::detector::DetectorKind::Centers { .. } => "detector/2",
+        msos::pipeline::models::detector::DetectorKind::Centers { foreground_margin, .. } => {
+            // The shipped model carries its calibrated foreground margin (models/README.md).
+            assert!(foreground_margin > 0.0 && foreground_margin.is_finite(), "msos.foreground_margin {foreground_margin}");
+            "detector/2"
+        }
         msos::pipeline::models::detector::DetectorKind::Segmenter { .. } => "detector/1",
     };
     assert_eq!(kind, contract);

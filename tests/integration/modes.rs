@@ -266,7 +266,7 @@ fn ray_frame_voxels_are_turned_into_camera_axes_as_their_targets_were_cut() {
     let spec = DatasetSpec::synth(dir.path(), "val").unwrap();
     let camera = PredictConfig { refine_mesh: false, ..PredictConfig::new(CROP, 7) };
     let ray = PredictConfig { voxel_frame: VoxelFrame::Ray, ..camera };
-    let samples = SampleConfig { crop: camera.crop, voxel_size: VOXELS, min_pixels: 0, voxel_frame: VoxelFrame::Ray };
+    let samples = SampleConfig { crop: camera.crop, voxel_size: VOXELS, min_pixels: 0, voxel_frame: VoxelFrame::Ray, mask_noise: None };
     // (degrees off the centre, chamfer read in the ray frame, chamfer read as camera axes)
     let mut rows = Vec::new();
     for frame in &frames {

@@ -2,7 +2,7 @@
 //! the crops shard read back holds, row for row, what `pipeline::crop` and `pipeline::targets`
 //! give for the same frames' GT (the input crop, class, `z_noce`, `r_norm`, `τ`, focal length,
 //! depth and radius, voxel occupancy); and check-models' JSON has every figure, finite and in
-//! range. check-models needs ONNX Runtime and the shipped models (pinned: the checkout's).
+//! range; `--mask-noise` crops are cut around the perturbed masks. check-models needs ONNX Runtime and the shipped models (pinned: the checkout's).
 
 use std::path::{Path, PathBuf};
 use std::process::Output;
@@ -155,6 +155,77 @@ fn crops_shard_reads_back_as_the_targets_of_its_frames() {
     assert_ne!(run.status.code(), Some(0), "{}", text(&run));
     assert!(String::from_utf8_lossy(&run.stderr).contains("--no-refine-shards"), "{}", text(&run));
     assert!(!dir.path().join("refused").exists(), "a refused run wrote its output folder");
+}
+
+/// `--mask-noise`: each instance's input mask is `mask_noise::noisy_mask` of its GT mask (seeded
+/// by the flag, the frame and the instance, so a second run writes the same bytes); the crop is
+/// cut around the perturbed mask and `z_noce` follows its window's `τ`, while depth, radius and
+/// class stay the GT's. Out-of-range shares and `--coarse-from` are refused before anything is
+/// written.
+#[test]
+fn mask_noise_crops_follow_the_perturbed_masks() {
+    use msos::pipeline::training::mask_noise::{noisy_mask, MaskNoise};
+    let dir = tempfile::tempdir().unwrap();
+    let root = synth_set(dir.path(), 6);
+    let (p, min_pixels) = (32usize, 150usize);
+    let args = ["--size", "32", "--voxels", "8", "--detector", "none", "--no-refine-shards", "--mask-noise", "1", "--mask-noise-seed", "3"];
+    let (out, again) = (dir.path().join("noisy"), dir.path().join("again"));
+    for o in [&out, &again] {
+        let run = crops(&root, o, &args);
+        assert_eq!(run.status.code(), Some(0), "{}", text(&run));
+    }
+    let bytes = std::fs::read(out.join("crops_0000.safetensors")).unwrap();
+    assert_eq!(bytes, std::fs::read(again.join("crops_0000.safetensors")).unwrap(), "a second run wrote other crops");
+    let tensors = SafeTensors::deserialize(&bytes).unwrap();
+    let meta: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("meta.json")).unwrap()).unwrap();
+    assert_eq!((meta["mask_noise"]["probability"].as_f64(), meta["mask_noise"]["seed"].as_u64()), (Some(1.0), Some(3)));
+
+    let spec = DatasetSpec::synth(&root, "val").unwrap();
+    let options = ReadOptions { coord: true, depth: DepthChoice::Skip, gt: GtChoice::Required };
+    let noise = MaskNoise { probability: 1.0, seed: 3 };
+    let (mut inputs, mut z, mut tau, mut gt_tau, mut depth, mut perturbed) = (Vec::new(), vec![], vec![], vec![], vec![], 0);
+    for id in list_frames(&spec).unwrap() {
+        let frame = read_frame(&spec, &id, &options).unwrap();
+        let (w, h) = (frame.color.width(), frame.color.height());
+        for instance in frame.instances.iter().filter(|i| i.pixel_count >= min_pixels) {
+            let gt_mask = instance_mask(&frame, instance.instance_id);
+            let gt_box = PixelBox::of_mask(&gt_mask, w).unwrap();
+            let mask = match noisy_mask(&gt_mask, w, h, &gt_box, &noise, &frame.id, instance.instance_id) {
+                Some(m) => {
+                    perturbed += 1;
+                    m
+                }
+                None => gt_mask.clone(),
+            };
+            let bbox = PixelBox::of_mask(&mask, w).unwrap();
+            let crop = crop_detection(frame.color.as_raw(), &mask, w, h, &bbox, &CropConfig::new(p)).unwrap();
+            let gt_crop = crop_detection(frame.color.as_raw(), &gt_mask, w, h, &gt_box, &CropConfig::new(p)).unwrap();
+            let pose = instance.gt.unwrap().camera_from_object().unwrap();
+            let depth_m = pose.isometry.translation.vector.z;
+            inputs.extend(crop.input);
+            z.push(z_noce(depth_m, crop.window.tau(), focal_px(&frame.intrinsics)) as f32);
+            tau.push(crop.window.tau() as f32);
+            gt_tau.push(gt_crop.window.tau() as f32);
+            depth.push(depth_m as f32);
+        }
+    }
+    let n = tau.len();
+    assert!(n >= 4, "{n} instances");
+    assert_eq!((meta["instances"].as_u64(), meta["perturbed_masks"].as_u64()), (Some(n as u64), Some(perturbed as u64)));
+    assert!(perturbed * 4 >= n * 3, "{perturbed} of {n} perturbed at share 1 (only empty results keep the GT mask)");
+    assert_eq!(f32s(&tensors, "input"), inputs, "the crops are cut around the perturbed masks");
+    assert_eq!(f32s(&tensors, "tau"), tau);
+    assert_eq!(f32s(&tensors, "z_noce"), z, "z_noce follows the perturbed window");
+    assert_eq!(f32s(&tensors, "depth_m"), depth);
+    assert!(tau.iter().zip(&gt_tau).filter(|(a, b)| a != b).count() * 2 > n, "most windows moved: {tau:?} vs {gt_tau:?}");
+
+    for (bad, needle) in [(&["--mask-noise", "1.5"][..], "[0, 1]"), (&["--mask-noise", "0.5", "--coarse-from", "models/msos.onnx"][..], "--mask-noise")] {
+        let refused = dir.path().join("refused");
+        let run = crops(&root, &refused, &[&["--detector", "none"][..], bad].concat());
+        assert_eq!(run.status.code(), Some(1), "{}", text(&run));
+        assert!(String::from_utf8_lossy(&run.stderr).contains(needle), "{}", text(&run));
+        assert!(!refused.exists(), "a refused run wrote its output folder");
+    }
 }
 
 /// `--coarse-from` with the tiny closed-form `msos/2` model (16 px crops, 4³ voxels whose logits

@@ -196,7 +196,7 @@ pub fn check_networks(models: &LoadedModels, set: &CheckSet, config: &NetworkChe
     let missing = |what: &str| PipelineError::Check(format!("the model check needs {what}, which is not loaded"));
     let refine = models.networks.refine.as_ref().ok_or_else(|| missing("refine.onnx"))?;
     let detector = models.detector.as_ref().ok_or_else(|| missing("the detector"))?;
-    let sample_config = SampleConfig { crop: CropConfig::new(msos.crop_size()), voxel_size: msos.voxel_size(), min_pixels: 150, voxel_frame: msos.voxel_frame() };
+    let sample_config = SampleConfig { crop: CropConfig::new(msos.crop_size()), voxel_size: msos.voxel_size(), min_pixels: 150, voxel_frame: msos.voxel_frame(), mask_noise: None };
     let options = ReadOptions { coord: true, depth: DepthChoice::Skip, gt: GtChoice::Required };
 
     let mut figures = CheckFigures { frames: set.frames.len(), ..CheckFigures::default() };

@@ -5,8 +5,8 @@
 //! Grouping (Panoptic-DeepLab's): the instance centres are the local maxima (3×3) of the heat
 //! map at or above [`CenterConfig::peak_threshold`], at most [`CenterConfig::max_instances`]
 //! of them. Every pixel of the *full-resolution* image is mapped into the canvas; it is
-//! foreground when the bilinearly sampled background logit is below the largest object logit,
-//! and a foreground pixel joins the centre nearest to where its (bilinearly sampled) offset
+//! foreground when the bilinearly sampled largest object logit exceeds the background logit by
+//! more than [`CenterConfig::foreground_margin`], and a foreground pixel joins the centre nearest to where its (bilinearly sampled) offset
 //! points. Each instance takes the class with the highest mean probability over its pixels, and
 //! its score is its centre's heat-map value (CenterNet's score; calibration in
 //! `models/README.md`). Instances under [`CenterConfig::min_area_px`] image pixels or under
@@ -38,11 +38,16 @@ pub struct CenterConfig {
     pub max_instances: usize,
     /// Instances with fewer image pixels are dropped.
     pub min_area_px: usize,
+    /// A pixel is foreground when its largest object logit exceeds the background logit by more
+    /// than this (the model's `msos.foreground_margin`, 0 when it has none). A training loss
+    /// that weights object cells above background ones moves the decision boundary outwards;
+    /// this moves it back, by a margin calibrated on training frames (`models/README.md`).
+    pub foreground_margin: f32,
 }
 
 impl Default for CenterConfig {
     fn default() -> Self {
-        Self { score_threshold: 0.3, peak_threshold: 0.05, max_instances: 64, min_area_px: 64 }
+        Self { score_threshold: 0.3, peak_threshold: 0.05, max_instances: 64, min_area_px: 64, foreground_margin: 0.0 }
     }
 }
 
@@ -122,7 +127,7 @@ pub fn detections_from_centers(out: &CenterOutputs, letterbox: &Letterbox, confi
         let canvas_y = (row as f64 + 0.5) * sy;
         let ty = Taps::new(to_grid(row, sy, gh), gh);
         for (col, (canvas_x, tx)) in columns.iter().enumerate() {
-            if bilinear(&margin, gw, tx, &ty) <= 0.0 {
+            if bilinear(&margin, gw, tx, &ty) <= config.foreground_margin {
                 continue;
             }
             let vx = *canvas_x as f32 + bilinear(&out.offset[..plane], gw, tx, &ty);
@@ -283,6 +288,25 @@ mod tests {
         // The margin is +10 inside and −10 outside: it crosses 0 halfway between cell centres,
         // i.e. on the cells' edges (canvas 16 and 32 → image 32 and 64).
         assert_eq!((b.x_min, b.x_max, b.y_min, b.y_max), (32.0, 63.0, 16.0, 31.0));
+    }
+
+    #[test]
+    fn the_foreground_margin_moves_the_mask_edge_inwards() {
+        // The letterbox case above: the margin is +20 on the laptop's cells and −20 beside them,
+        // so the level 10 lies 3/4 of the way from an outside cell centre to an inside one, one
+        // canvas pixel (two image pixels) inside each cell edge.
+        let lb = Letterbox::fit_long_side(96, 48, 48, 16);
+        let (gw, gh) = (12, 8);
+        let (s, c, o) = outputs(gw, gh, &[(Category::Laptop.class_id(), [24.0, 12.0], block(4, 8, 2, 4))]);
+        let out = CenterOutputs { semantic: &s, center: &c, offset: &o, grid_w: gw, grid_h: gh };
+        let config = CenterConfig { min_area_px: 1, foreground_margin: 10.0, ..CenterConfig::default() };
+        let dets = detections_from_centers(&out, &lb, &config).unwrap();
+        assert_eq!(dets.len(), 1);
+        let b = dets[0].bbox;
+        assert_eq!((b.x_min, b.x_max, b.y_min, b.y_max), (34.0, 61.0, 18.0, 29.0));
+        // Past the largest margin nothing is foreground.
+        let none = CenterConfig { foreground_margin: 20.0, ..config };
+        assert!(detections_from_centers(&out, &lb, &none).unwrap().is_empty());
     }
 
     #[test]

@@ -12,7 +12,8 @@
 //! | out | `offset` | f32 | `[batch, 2, height/4, width/4]` | `(x, y)` from the cell centre to its instance's centre, canvas pixels |
 //!
 //! Metadata: `msos.image_long_side`, `msos.size_multiple`, `msos.output_stride` (4),
-//! `msos.score_threshold` (the documented default), `msos.rgb_mean`, `msos.rgb_std`.
+//! `msos.score_threshold` (the documented default), `msos.rgb_mean`, `msos.rgb_std`; optional
+//! `msos.foreground_margin` (the logit margin of the foreground test, 0 when absent).
 //!
 //! # Contract `detector/1` (semantic segmentation + boundary, the first shipped detector)
 //!
@@ -80,7 +81,7 @@ pub const CONTRACT_V1: ModelContract = ModelContract {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum DetectorKind {
     /// detector/2: letterboxed to a long side, any aspect ratio.
-    Centers { long_side: usize, size_multiple: usize, score_threshold: f32 },
+    Centers { long_side: usize, size_multiple: usize, score_threshold: f32, foreground_margin: f32 },
     /// detector/1: every image resized to one working size.
     Segmenter { width: usize, height: usize },
 }
@@ -115,7 +116,8 @@ impl DetectorModel {
                 .ok()
                 .filter(|t: &f32| (0.0..=1.0).contains(t))
                 .ok_or_else(|| broken(format!("metadata `msos.score_threshold` = `{text}` is not a number in [0, 1]")))?;
-            DetectorKind::Centers { long_side, size_multiple, score_threshold }
+            let foreground_margin = parse_foreground_margin(model.metadata().get("msos.foreground_margin").map(String::as_str)).map_err(broken)?;
+            DetectorKind::Centers { long_side, size_multiple, score_threshold, foreground_margin }
         } else {
             DetectorKind::Segmenter {
                 width: super::metadata_usize(&model, "msos.image_width")?,
@@ -158,7 +160,7 @@ impl DetectorModel {
                 }
                 Ok(detections)
             }
-            DetectorKind::Centers { long_side, size_multiple, score_threshold } => {
+            DetectorKind::Centers { long_side, size_multiple, score_threshold, foreground_margin } => {
                 let letterbox = Letterbox::fit_long_side(width, height, long_side, size_multiple);
                 let (cw, ch) = (letterbox.canvas_w, letterbox.canvas_h);
                 let input = Array4::from_shape_vec((1, 3, ch, cw), letterbox.input(rgb)).map_err(shape_error)?;
@@ -179,6 +181,7 @@ impl DetectorModel {
                 let centers = CenterConfig {
                     score_threshold: config.score_threshold.unwrap_or(score_threshold),
                     min_area_px: config.min_area_px,
+                    foreground_margin,
                     ..CenterConfig::default()
                 };
                 detections_from_centers(&out, &letterbox, &centers)
@@ -192,5 +195,31 @@ impl DetectorModel {
             path: self.model.path().to_path_buf(),
             problem: format!("output `{name}` is not contiguous"),
         })
+    }
+}
+
+/// `msos.foreground_margin`: optional, 0 when absent (the models before it were measured so).
+fn parse_foreground_margin(text: Option<&str>) -> Result<f32, String> {
+    let Some(text) = text else { return Ok(0.0) };
+    text.trim()
+        .parse()
+        .ok()
+        .filter(|m: &f32| m.is_finite())
+        .ok_or_else(|| format!("metadata `msos.foreground_margin` = `{text}` is not a finite number"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::parse_foreground_margin;
+
+    #[test]
+    fn foreground_margin_is_optional_and_must_be_a_finite_number() {
+        assert_eq!(parse_foreground_margin(None), Ok(0.0));
+        assert_eq!(parse_foreground_margin(Some(" 3.0 ")), Ok(3.0));
+        assert_eq!(parse_foreground_margin(Some("-0.5")), Ok(-0.5));
+        for bad in ["", "three", "NaN", "inf"] {
+            let err = parse_foreground_margin(Some(bad)).unwrap_err();
+            assert!(err.contains("msos.foreground_margin") && err.contains(&format!("`{bad}`")), "{err}");
+        }
     }
 }

@@ -20,6 +20,7 @@
 //!   from its voxel logits and the projection from its `r_norm`, exactly as inference makes them,
 //!   so the refinement learns to correct the network's shapes, not only to smooth voxel steps.
 
+pub mod mask_noise;
 pub mod shards;
 
 use crate::dataset::Frame;
@@ -58,6 +59,8 @@ pub struct SampleConfig {
     /// The axes of the voxel targets ([`VoxelFrame`]); the refinement samples stay in camera
     /// axes whatever this is.
     pub voxel_frame: VoxelFrame,
+    /// Detector-like errors on the input masks ([`mask_noise`]); `None`: the GT masks.
+    pub mask_noise: Option<mask_noise::MaskNoise>,
 }
 
 /// One training sample of the MSOS and NOCS networks.
@@ -82,9 +85,11 @@ pub struct InstanceSample {
     pub radius_m: f32,
     pub tau: f32,
     pub focal_px: f32,
-    /// The instance's box (of its GT mask) and crop window in the frame, for evaluating the
-    /// later pipeline stages on the sample.
+    /// The instance's box (of its input mask: the GT mask, or the perturbed one) and crop
+    /// window in the frame, for evaluating the later pipeline stages on the sample.
     pub bbox: PixelBox,
+    /// Whether the input mask is a perturbed GT mask ([`SampleConfig::mask_noise`]).
+    pub mask_perturbed: bool,
     pub window: super::crop::CropWindow,
     pub refine: RefineSample,
 }
@@ -123,8 +128,14 @@ pub fn instance_sample(frame: &Frame, instance: &FrameInstance, mesh_in_object: 
     let invalid = |problem: String| PipelineError::InvalidInput { model: "crops".to_owned(), problem: format!("{}: {problem}", frame.paths.color.display()) };
     let coord = frame.coord.as_ref().ok_or_else(|| invalid("the frame was read without its coord map".to_owned()))?;
     let (width, height) = (frame.color.width(), frame.color.height());
-    let mask = instance_mask(frame, instance.instance_id);
-    let bbox = PixelBox::of_mask(&mask, width).ok_or_else(|| invalid(format!("instance {} has no mask pixels", instance.instance_id)))?;
+    let mut mask = instance_mask(frame, instance.instance_id);
+    let mut bbox = PixelBox::of_mask(&mask, width).ok_or_else(|| invalid(format!("instance {} has no mask pixels", instance.instance_id)))?;
+    let noisy = config.mask_noise.and_then(|noise| mask_noise::noisy_mask(&mask, width, height, &bbox, &noise, &frame.id, instance.instance_id));
+    let mask_perturbed = noisy.is_some();
+    if let Some(noisy) = noisy {
+        mask = noisy;
+        bbox = PixelBox::of_mask(&mask, width).ok_or_else(|| invalid(format!("instance {}: the perturbed mask is empty", instance.instance_id)))?;
+    }
     let crop = crop_detection(frame.color.as_raw(), &mask, width, height, &bbox, &config.crop)
         .ok_or_else(|| invalid(format!("cannot crop instance {}", instance.instance_id)))?;
 
@@ -171,6 +182,7 @@ pub fn instance_sample(frame: &Frame, instance: &FrameInstance, mesh_in_object: 
         tau: tau as f32,
         focal_px: focal as f32,
         bbox,
+        mask_perturbed,
         window: crop.window,
         refine,
     }))

@@ -92,6 +92,8 @@ pub struct ShardsSummary {
     pub skipped_instances: usize,
     /// With [`CoarseMeshes::Predicted`], instances left out because the prediction gave no mesh.
     pub no_predicted_shape: usize,
+    /// Crops whose input mask is a perturbed GT mask ([`super::mask_noise`]).
+    pub perturbed_masks: usize,
 }
 
 /// The frames to cut: a split of a data set, as `msos crops` was given it.
@@ -122,12 +124,16 @@ pub fn write_training_shards(
     if config.frames_per_shard == 0 {
         return Err(PipelineError::Shards("frames per shard must be positive".to_owned()));
     }
+    if config.sample.mask_noise.is_some() && matches!(coarse, CoarseMeshes::Predicted { .. }) {
+        // predicted_refine_sample cuts the prediction's crop with the GT mask.
+        return Err(PipelineError::Shards("predicted coarse meshes are cut from the GT masks: they cannot be combined with mask noise".to_owned()));
+    }
     std::fs::create_dir_all(out).map_err(shards_error(format!("creating {}", out.display())))?;
     let options = ReadOptions { coord: config.instances, depth: DepthChoice::Skip, gt: GtChoice::Required };
     let shape = ShapeConfig::default();
     let (width, height) = config.detector_size_px;
 
-    let mut summary = ShardsSummary { frames: frames.len(), instances: 0, skipped_instances: 0, no_predicted_shape: 0 };
+    let mut summary = ShardsSummary { frames: frames.len(), instances: 0, skipped_instances: 0, no_predicted_shape: 0, perturbed_masks: 0 };
     for (shard_index, chunk) in frames.chunks(config.frames_per_shard).enumerate() {
         let per_frame = chunk
             .par_iter()
@@ -142,6 +148,7 @@ pub fn write_training_shards(
         for frame in per_frame {
             summary.skipped_instances += frame.skipped;
             summary.no_predicted_shape += frame.unpredicted;
+            summary.perturbed_masks += frame.instances.iter().filter(|c| c.mask_perturbed).count();
             crops.extend(frame.instances);
             detector.push(frame.detector);
         }
@@ -175,6 +182,8 @@ pub fn write_training_shards(
             CoarseMeshes::Predicted { path, .. } => Some(path.display().to_string()),
         },
         "no_predicted_shape": summary.no_predicted_shape,
+        "mask_noise": config.sample.mask_noise.map(|n| serde_json::json!({"probability": n.probability, "seed": n.seed})),
+        "perturbed_masks": summary.perturbed_masks,
         "min_pixels": config.sample.min_pixels,
         "crop_size": config.sample.crop.size_px,
         "crop_margin": config.sample.crop.margin,

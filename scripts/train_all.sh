@@ -237,6 +237,8 @@ $py scripts/export_onnx.py --checkpoint "$work/m8/runs/msos4/last.pt" --out mode
 #   $py scripts/train.py --model msos2 --data "$work/m9/mix" --out "$work/m9/runs/msos5" --epochs 2 --lr 1e-4 --threads 2 --seed 5 \
 #     --init "$work/m8/runs/msos4/last.pt" --nocs-weight 0 --flip-augment 0.5
 #   (b): the same with all eleven sets in "$work/m9/mix11", --epochs 1 --lr 7e-5 --seed 6 --init "$work/m9/runs/msos5/last.pt"
+#   NOCS the same way (not shipped either): the four sets cut at --size 96 with --mask-noise 1.0, mixed with
+#   "$work/m8/ncrops_*", then --model nocs --epochs 1 --lr 3e-4 --seed 7 --init "$work/m7/runs/nocs_ft3/last.pt"
 # Not shipped (models/README.md, "NOCS at 128 px"): the shipped NOCS checkpoint fine-tuned 3 epochs
 # on the ray-frame mix's 128 px crops (its NOCS targets do not depend on the voxel frame):
 #   $py scripts/train.py --model nocs --data "$work/m6/mix" --out "$work/m7/runs/nocs128" --epochs 3 --lr 5e-4 --threads 2 --seed 2 \

@@ -10,6 +10,7 @@
 #   bash scripts/calibrate_detector2.sh [MODEL] [MARGIN...]
 #       (default: models/detector2/detector.onnx, margins 0 1 2 2.5 3 3.5 4)
 #   WORK=work/calibration   where the sets and runs go
+#   NETWORKS=models         the folder of the msos, nocs and refine models to run the pipeline with
 #
 # Needs the release binary, the photo bank (work/photos) and the venv's onnx. ~1 min a margin.
 set -euo pipefail
@@ -19,6 +20,7 @@ shift || true
 margins=("$@")
 (( ${#margins[@]} )) || margins=(0 1 2 2.5 3 3.5 4)
 work=${WORK:-work/calibration}
+networks=${NETWORKS:-models}
 msos=target/release/msos
 py=.venv/bin/python
 [[ -x $msos ]] || { echo "calibrate_detector2.sh: build first: cargo build --release" >&2; exit 1; }
@@ -30,12 +32,12 @@ mkdir -p "$work"
 echo "| margin | set | mask recall / precision at IoU 0.5 | mean best mask IoU | 3D25 | 3D50 | 10°10cm |"
 echo "|---|---|---|---|---|---|---|"
 for m in "${margins[@]}"; do
-  models=$work/models_margin_$m
+  models=$work/models_$(basename "$networks")_margin_$m
   mkdir -p "$models"
-  cp models/msos.onnx models/nocs.onnx models/refine.onnx "$models/"
+  cp "$networks/msos.onnx" "$networks/nocs.onnx" "$networks/refine.onnx" "$models/"
   $py scripts/set_onnx_metadata.py "$model" "$models/detector.onnx" "msos.foreground_margin=$m"
   for s in v1 v2; do
-    run=$work/run_${m}_$s
+    run=$work/run_$(basename "$networks")_${m}_$s
     rm -rf "$run"
     $msos check-models "$work/$s" --split train --models "$models" --detector-only --json "$run.check.json" > /dev/null
     $msos batch "$work/$s" --split train --out "$run" --outputs none --shape-samples 0 --models "$models" --detections model > /dev/null 2>&1

@@ -112,12 +112,12 @@ pub struct ObjectMetricsConfig {
 /// A per-frame seed: `seed` mixed with a hash of the frame's id (FNV-1a), so every frame has
 /// its own reproducible draws whatever the order frames are run in.
 pub fn frame_seed(seed: u64, image_id: &str) -> u64 {
-    let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
-    for byte in image_id.bytes() {
-        hash ^= u64::from(byte);
-        hash = hash.wrapping_mul(0x0100_0000_01b3);
-    }
-    seed ^ hash
+    seed ^ fnv1a(image_id.bytes())
+}
+
+/// FNV-1a (64-bit) of a byte stream: stable across platforms and runs, unlike `std`'s hasher.
+pub(crate) fn fnv1a(bytes: impl IntoIterator<Item = u8>) -> u64 {
+    bytes.into_iter().fold(0xcbf2_9ce4_8422_2325, |hash, byte| (hash ^ u64::from(byte)).wrapping_mul(0x0100_0000_01b3))
 }
 
 /// Shape and depth metrics of every object of `prediction`, aligned with its objects, against

@@ -17,7 +17,6 @@
 //!    decides at a coarser stride (detector/2 at 640×480: 8 pixels);
 //! 3. a shift of up to ±3 % of the box side along each axis.
 //!
-//!
 //! On 503 instances of a v1 set with REAL275 intrinsics, all perturbed, the window side over the
 //! GT mask's is 0.87 / 0.96 / 1.02 / 1.08 / 1.14 at the 10th / 25th / 50th / 75th / 90th
 //! percentiles; the shipped detectors' matched masks give 0.91 / 0.96 / 0.99 / 1.04 / 1.25
@@ -26,7 +25,7 @@
 //! Each instance draws its own errors from a generator seeded by the noise seed, the frame id
 //! and the instance id, so a set cut twice gives the same samples. With probability
 //! `1 − probability` an instance keeps its GT mask; a noisy mask that ends up empty does too
-//! (counted in [`super::shards::ShardsSummary`]). The targets follow the window the noisy mask
+//! ([`super::shards::ShardsSummary::perturbed_masks`] counts only the perturbed ones). The targets follow the window the noisy mask
 //! gives (`z_noce` from its `τ`, ray-frame voxels from its centre), so they stay exact; the NOCS
 //! target keeps the GT instance pixels.
 
@@ -34,6 +33,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::dataset::layout::FrameId;
+use crate::pipeline::batch::fnv1a;
 use crate::pipeline::crop::PixelBox;
 
 /// `msos crops --mask-noise`.
@@ -62,15 +62,10 @@ pub fn noisy_mask(mask: &[bool], width: u32, height: u32, bbox: &PixelBox, noise
     out.iter().any(|&m| m).then_some(out)
 }
 
-/// A 64-bit seed from the noise seed, the frame id and the instance id (FNV-1a over their
-/// bytes: stable across platforms and runs, unlike `std`'s hasher).
+/// A 64-bit seed from the noise seed, the frame id and the instance id ([`fnv1a`] over their
+/// bytes).
 fn instance_seed(seed: u64, frame: &FrameId, instance_id: u8) -> u64 {
-    let mut h = 0xcbf2_9ce4_8422_2325u64;
-    let bytes = seed.to_le_bytes().into_iter().chain(frame.scene.bytes()).chain([b'/']).chain(frame.frame.bytes()).chain([b'#', instance_id]);
-    for b in bytes {
-        h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
-    }
-    h
+    fnv1a(seed.to_le_bytes().into_iter().chain(frame.scene.bytes()).chain([b'/']).chain(frame.frame.bytes()).chain([b'#', instance_id]))
 }
 
 /// Box filter of half-width `k`, sampled every `cell` pixels from `phase` and interpolated

@@ -11,10 +11,11 @@ use super::progress::progress_bar;
 use crate::dataset::layout::{list_frames, DatasetSpec};
 use crate::dataset::DatasetKind;
 use crate::pipeline::crop::CropConfig;
+use crate::pipeline::models::detector::DetectorModel;
 use crate::pipeline::models::msos::MsosModel;
 use crate::pipeline::runtime::{Device, Runtime, RuntimeConfig};
 use crate::pipeline::targets::VoxelFrame;
-use crate::pipeline::training::shards::{write_training_shards, CoarseMeshes, DetectorShards, ShardSource, ShardsConfig};
+use crate::pipeline::training::shards::{write_training_shards, CoarseMeshes, DetectorShards, InputMasks, ShardSource, ShardsConfig};
 use crate::pipeline::training::mask_noise::MaskNoise;
 use crate::pipeline::training::SampleConfig;
 
@@ -49,6 +50,7 @@ use crate::pipeline::training::SampleConfig;
 ///   msos crops data/synth --split train --out data/crops --size 96
 ///   msos crops data/synth --split train --out data/detector --no-instances
 ///   msos crops data/synth --split train --out data/refine --detector none --coarse-from models/msos.onnx
+///   msos crops data/synth --split train --out data/det_crops --detector none --masks-from models/detector2/detector.onnx
 ///   msos crops nocs/data --layout camera25 --split train --out data/camera_crops
 #[derive(Debug, clap::Args)]
 #[command(verbatim_doc_comment)]
@@ -124,7 +126,16 @@ pub struct CropsArgs {
     /// Seed of --mask-noise.
     #[arg(long, default_value_t = 0)]
     pub mask_noise_seed: u64,
-    /// ONNX Runtime library (file or folder) for --coarse-from; default as msos predict finds it.
+    /// Cut each instance's crop from the mask this detector (a detector.onnx, either contract,
+    /// run at its default settings) finds for it, as inference does: the detection overlapping
+    /// it best, one to one, at mask IoU ≥ 0.5, whatever its class
+    /// (src/pipeline/training/detected_masks.rs). The crop window follows the detected mask and
+    /// the targets follow the window. Instances the detector misses keep their GT mask (or
+    /// --mask-noise's). Not with --coarse-from or --no-instances.
+    #[arg(long, value_name = "DETECTOR_ONNX")]
+    pub masks_from: Option<PathBuf>,
+    /// ONNX Runtime library (file or folder) for --coarse-from and --masks-from; default as msos
+    /// predict finds it.
     #[arg(long, value_name = "PATH")]
     pub ort_lib: Option<PathBuf>,
 }
@@ -182,6 +193,12 @@ pub fn run(args: CropsArgs) -> anyhow::Result<super::ExitCode> {
     if args.mask_noise.is_some() && args.coarse_from.is_some() {
         bail!("--coarse-from cuts the predicted meshes' crops from the GT masks: it cannot be combined with --mask-noise");
     }
+    if args.masks_from.is_some() && args.coarse_from.is_some() {
+        bail!("--coarse-from cuts the predicted meshes' crops from the GT masks: it cannot be combined with --masks-from");
+    }
+    if args.masks_from.is_some() && args.no_instances {
+        bail!("--masks-from gives the instance crops their masks; with --no-instances there are none");
+    }
     if args.no_refine_shards && args.coarse_from.is_some() {
         bail!("--coarse-from makes the refinement shards' meshes; with --no-refine-shards there are none");
     }
@@ -199,12 +216,12 @@ pub fn run(args: CropsArgs) -> anyhow::Result<super::ExitCode> {
         input_f16: args.input_f16,
         frames_per_shard: args.frames_per_shard,
     };
+    let runtime = || Runtime::global(&RuntimeConfig { library_path: args.ort_lib.clone(), threads: None, device: Device::Cpu });
     let coarse_model = match &args.coarse_from {
         None => None,
         Some(_) if args.no_instances => bail!("--coarse-from needs the instance shards (drop --no-instances)"),
         Some(path) => {
-            let runtime = Runtime::global(&RuntimeConfig { library_path: args.ort_lib.clone(), threads: None, device: Device::Cpu })?;
-            let model = MsosModel::load(runtime, path)?;
+            let model = MsosModel::load(runtime()?, path)?;
             if model.voxel_size() != args.voxels {
                 bail!("{}: the model predicts a {}³ voxel grid, --voxels is {}", path.display(), model.voxel_size(), args.voxels);
             }
@@ -215,16 +232,25 @@ pub fn run(args: CropsArgs) -> anyhow::Result<super::ExitCode> {
         None => CoarseMeshes::GroundTruth,
         Some((model, path)) => CoarseMeshes::Predicted { model, path },
     };
+    let mask_model = match &args.masks_from {
+        None => None,
+        Some(path) => Some((DetectorModel::load(runtime()?, path)?, path)),
+    };
+    let masks = match &mask_model {
+        None => InputMasks::GroundTruth,
+        Some((model, path)) => InputMasks::Detected { model, path },
+    };
 
     let start = Instant::now();
     let progress = progress_bar(frames.len() as u64, "frames");
     let source = ShardSource { root: &args.dataset, split: &args.split, spec: &spec, frames: &frames };
-    let summary = write_training_shards(&source, &args.out, &config, coarse, &|| progress.inc(1))?;
+    let summary = write_training_shards(&source, &args.out, &config, coarse, masks, &|| progress.inc(1))?;
     progress.finish_and_clear();
     let perturbed = if args.mask_noise.is_some() { format!(", {} with a perturbed mask", summary.perturbed_masks) } else { String::new() };
+    let detected = if mask_model.is_some() { format!(", {} with a detected mask", summary.detected_masks) } else { String::new() };
     let unpredicted = if coarse_model.is_some() { format!(", {} without a predicted mesh", summary.no_predicted_shape) } else { String::new() };
     println!(
-        "wrote {} instance crops ({} skipped{unpredicted}{perturbed}) and {} detector frames to {} in {:.1} s",
+        "wrote {} instance crops ({} skipped{unpredicted}{perturbed}{detected}) and {} detector frames to {} in {:.1} s",
         summary.instances,
         summary.skipped_instances,
         summary.frames,

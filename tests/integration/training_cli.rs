@@ -2,7 +2,8 @@
 //! the crops shard read back holds, row for row, what `pipeline::crop` and `pipeline::targets`
 //! give for the same frames' GT (the input crop, class, `z_noce`, `r_norm`, `τ`, focal length,
 //! depth and radius, voxel occupancy); and check-models' JSON has every figure, finite and in
-//! range; `--mask-noise` crops are cut around the perturbed masks. check-models needs ONNX Runtime and the shipped models (pinned: the checkout's).
+//! range; `--mask-noise` crops are cut around the perturbed masks, `--masks-from` crops around a
+//! detector's. check-models needs ONNX Runtime and the shipped models (pinned: the checkout's).
 
 use std::path::{Path, PathBuf};
 use std::process::Output;
@@ -222,6 +223,71 @@ fn mask_noise_crops_follow_the_perturbed_masks() {
     for (bad, needle) in [(&["--mask-noise", "1.5"][..], "[0, 1]"), (&["--mask-noise", "0.5", "--coarse-from", "models/msos.onnx"][..], "--mask-noise")] {
         let refused = dir.path().join("refused");
         let run = crops(&root, &refused, &[&["--detector", "none"][..], bad].concat());
+        assert_eq!(run.status.code(), Some(1), "{}", text(&run));
+        assert!(String::from_utf8_lossy(&run.stderr).contains(needle), "{}", text(&run));
+        assert!(!refused.exists(), "a refused run wrote its output folder");
+    }
+}
+
+/// `--masks-from` with the shipped detector/2 model: each row is cut around the mask of the
+/// detection the detector pairs with the instance (mask IoU ≥ 0.5, one to one), or around the
+/// GT mask when it has none; the targets follow that window, and meta.json counts the rows.
+#[test]
+fn crops_from_detected_masks_follow_the_detector() {
+    use msos::pipeline::detector::DetectorConfig;
+    use msos::pipeline::models::detector::DetectorModel;
+    use msos::pipeline::training::detected_masks::matched_masks;
+    let dir = tempfile::tempdir().unwrap();
+    let root = synth_set(dir.path(), 8);
+    let detector_path = shipped_models_dir().join("detector2").join("detector.onnx");
+    let out = dir.path().join("detected");
+    let run = crops(&root, &out, &["--size", "32", "--voxels", "8", "--detector", "none", "--no-refine-shards", "--masks-from", detector_path.to_str().unwrap()]);
+    assert_eq!(run.status.code(), Some(0), "{}", text(&run));
+    let bytes = std::fs::read(out.join("crops_0000.safetensors")).unwrap();
+    let tensors = SafeTensors::deserialize(&bytes).unwrap();
+    let meta: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("meta.json")).unwrap()).unwrap();
+    assert_eq!(meta["masks_from"]["detector"].as_str(), detector_path.to_str());
+    assert_eq!(meta["masks_from"]["min_mask_iou"].as_f64(), Some(0.5));
+
+    let detector = DetectorModel::load(crate::common::runtime(), &detector_path).unwrap();
+    let spec = DatasetSpec::synth(&root, "val").unwrap();
+    let options = ReadOptions { coord: true, depth: DepthChoice::Skip, gt: GtChoice::Required };
+    let (mut inputs, mut z, mut detected, mut moved) = (Vec::new(), vec![], 0usize, 0usize);
+    for id in list_frames(&spec).unwrap() {
+        let frame = read_frame(&spec, &id, &options).unwrap();
+        let (w, h) = (frame.color.width(), frame.color.height());
+        let detections = detector.detect(frame.color.as_raw(), w, h, &DetectorConfig::default()).unwrap();
+        let masks = matched_masks(&frame, &detections);
+        for (instance, matched) in frame.instances.iter().zip(masks) {
+            if instance.pixel_count < 150 {
+                continue;
+            }
+            let gt_mask = instance_mask(&frame, instance.instance_id);
+            let mask = match matched {
+                Some(m) => {
+                    detected += 1;
+                    moved += usize::from(m != gt_mask);
+                    m
+                }
+                None => gt_mask,
+            };
+            let crop = crop_detection(frame.color.as_raw(), &mask, w, h, &PixelBox::of_mask(&mask, w).unwrap(), &CropConfig::new(32)).unwrap();
+            let depth_m = instance.gt.unwrap().camera_from_object().unwrap().isometry.translation.vector.z;
+            inputs.extend(crop.input);
+            z.push(z_noce(depth_m, crop.window.tau(), focal_px(&frame.intrinsics)) as f32);
+        }
+    }
+    let n = z.len();
+    assert!(n >= 4, "{n} instances");
+    // The shipped detector finds most objects of a v1 frame; its masks are never the GT's exactly.
+    assert!(detected * 2 >= n && moved == detected, "{detected} of {n} instances detected, {moved} with a mask other than the GT's");
+    assert_eq!((meta["instances"].as_u64(), meta["detected_masks"].as_u64()), (Some(n as u64), Some(detected as u64)));
+    assert_eq!(f32s(&tensors, "input"), inputs, "the crops are cut around the detected masks");
+    assert_eq!(f32s(&tensors, "z_noce"), z, "z_noce follows the detected window");
+
+    for (bad, needle) in [(&["--coarse-from", "models/msos.onnx"][..], "--masks-from"), (&["--no-instances"][..], "--no-instances")] {
+        let refused = dir.path().join("refused");
+        let run = crops(&root, &refused, &[&["--detector", "v2", "--masks-from", detector_path.to_str().unwrap()][..], bad].concat());
         assert_eq!(run.status.code(), Some(1), "{}", text(&run));
         assert!(String::from_utf8_lossy(&run.stderr).contains(needle), "{}", text(&run));
         assert!(!refused.exists(), "a refused run wrote its output folder");

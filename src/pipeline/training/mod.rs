@@ -20,6 +20,7 @@
 //!   from its voxel logits and the projection from its `r_norm`, exactly as inference makes them,
 //!   so the refinement learns to correct the network's shapes, not only to smooth voxel steps.
 
+pub mod detected_masks;
 pub mod mask_noise;
 pub mod shards;
 
@@ -85,11 +86,11 @@ pub struct InstanceSample {
     pub radius_m: f32,
     pub tau: f32,
     pub focal_px: f32,
-    /// The instance's box (of its input mask: the GT mask, or the perturbed one) and crop
-    /// window in the frame, for evaluating the later pipeline stages on the sample.
+    /// The instance's box (of its input mask: the GT mask, a perturbed or a detected one) and
+    /// crop window in the frame, for evaluating the later pipeline stages on the sample.
     pub bbox: PixelBox,
-    /// Whether the input mask is a perturbed GT mask ([`SampleConfig::mask_noise`]).
-    pub mask_perturbed: bool,
+    /// Where the input mask came from.
+    pub mask_source: MaskSource,
     pub window: super::crop::CropWindow,
     pub refine: RefineSample,
 }
@@ -111,6 +112,17 @@ pub struct RefineSample {
     pub target_normals: Vec<f32>,
 }
 
+/// Where an [`InstanceSample`]'s input mask came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MaskSource {
+    /// The instance's GT mask.
+    GroundTruth,
+    /// The GT mask perturbed as a detector errs ([`SampleConfig::mask_noise`]).
+    Perturbed,
+    /// A detector's mask matched to the instance ([`detected_masks`]).
+    Detected,
+}
+
 /// Why an instance gave no sample (not an error: the frame is fine).
 #[derive(Debug, Clone, PartialEq)]
 pub enum Skip {
@@ -121,6 +133,20 @@ pub enum Skip {
 /// The sample of one GT instance of a frame, with its GT mesh in the NOCS object frame. The
 /// frame must have been read with coord and GT.
 pub fn instance_sample(frame: &Frame, instance: &FrameInstance, mesh_in_object: &TriMesh, config: &SampleConfig) -> Result<Result<InstanceSample, Skip>, PipelineError> {
+    instance_sample_with_mask(frame, instance, mesh_in_object, config, None)
+}
+
+/// [`instance_sample`] with the input mask a detector found for the instance
+/// ([`detected_masks::matched_masks`]; row-major, the frame's size) in place of its GT mask.
+/// `None`: the GT mask, perturbed when [`SampleConfig::mask_noise`] draws it. The size floor is
+/// the GT mask's either way.
+pub fn instance_sample_with_mask(
+    frame: &Frame,
+    instance: &FrameInstance,
+    mesh_in_object: &TriMesh,
+    config: &SampleConfig,
+    detected_mask: Option<&[bool]>,
+) -> Result<Result<InstanceSample, Skip>, PipelineError> {
     if instance.pixel_count < config.min_pixels {
         return Ok(Err(Skip::TooSmall { pixels: instance.pixel_count }));
     }
@@ -130,11 +156,19 @@ pub fn instance_sample(frame: &Frame, instance: &FrameInstance, mesh_in_object: 
     let (width, height) = (frame.color.width(), frame.color.height());
     let mut mask = instance_mask(frame, instance.instance_id);
     let mut bbox = PixelBox::of_mask(&mask, width).ok_or_else(|| invalid(format!("instance {} has no mask pixels", instance.instance_id)))?;
-    let noisy = config.mask_noise.and_then(|noise| mask_noise::noisy_mask(&mask, width, height, &bbox, &noise, &frame.id, instance.instance_id));
-    let mask_perturbed = noisy.is_some();
-    if let Some(noisy) = noisy {
+    let mut mask_source = MaskSource::GroundTruth;
+    if let Some(detected) = detected_mask {
+        if detected.len() != mask.len() {
+            return Err(invalid(format!("instance {}: a detected mask of {} pixels for a {width}x{height} frame", instance.instance_id, detected.len())));
+        }
+        mask = detected.to_vec();
+        mask_source = MaskSource::Detected;
+    } else if let Some(noisy) = config.mask_noise.and_then(|noise| mask_noise::noisy_mask(&mask, width, height, &bbox, &noise, &frame.id, instance.instance_id)) {
         mask = noisy;
-        bbox = PixelBox::of_mask(&mask, width).ok_or_else(|| invalid(format!("instance {}: the perturbed mask is empty", instance.instance_id)))?;
+        mask_source = MaskSource::Perturbed;
+    }
+    if mask_source != MaskSource::GroundTruth {
+        bbox = PixelBox::of_mask(&mask, width).ok_or_else(|| invalid(format!("instance {}: its input mask is empty", instance.instance_id)))?;
     }
     let crop = crop_detection(frame.color.as_raw(), &mask, width, height, &bbox, &config.crop)
         .ok_or_else(|| invalid(format!("cannot crop instance {}", instance.instance_id)))?;
@@ -182,7 +216,7 @@ pub fn instance_sample(frame: &Frame, instance: &FrameInstance, mesh_in_object: 
         tau: tau as f32,
         focal_px: focal as f32,
         bbox,
-        mask_perturbed,
+        mask_source,
         window: crop.window,
         refine,
     }))

@@ -13,9 +13,10 @@ use std::path::Path;
 
 use rayon::prelude::*;
 
+use super::detected_masks::{matched_masks, MIN_MATCH_IOU};
 use super::{
-    detector_sample, detector_sample_v2, instance_sample, predicted_refine_sample, DetectorSample, DetectorSampleV2, InstanceSample, SampleConfig, Skip,
-    MAX_DETECTOR_INSTANCES, REFINE_TARGET_SAMPLES,
+    detector_sample, detector_sample_v2, instance_sample_with_mask, predicted_refine_sample, DetectorSample, DetectorSampleV2, InstanceSample, MaskSource,
+    SampleConfig, Skip, MAX_DETECTOR_INSTANCES, REFINE_TARGET_SAMPLES,
 };
 use crate::dataset::frame::{read_frame, DepthChoice, GtChoice, ReadOptions};
 use crate::dataset::layout::DatasetSpec;
@@ -26,6 +27,8 @@ use crate::io::shards::Shard;
 use crate::io::IoError;
 use crate::pipeline::crop::{INPUT_CHANNELS, RGB_MEAN, RGB_STD};
 use crate::pipeline::error::with_context;
+use crate::pipeline::detector::DetectorConfig;
+use crate::pipeline::models::detector::DetectorModel;
 use crate::pipeline::models::msos::MsosModel;
 use crate::pipeline::predict::shape::ShapeConfig;
 use crate::pipeline::PipelineError;
@@ -82,6 +85,17 @@ pub enum CoarseMeshes<'a> {
     Predicted { model: &'a MsosModel, path: &'a Path },
 }
 
+/// Where the per-instance samples' input masks come from.
+#[derive(Clone, Copy)]
+pub enum InputMasks<'a> {
+    /// The GT masks (perturbed where [`SampleConfig::mask_noise`] draws it).
+    GroundTruth,
+    /// This detector's masks, matched to the GT instances ([`super::detected_masks`]; run at
+    /// its default settings); the instances it misses keep the GT masks. The path is recorded
+    /// in `meta.json`.
+    Detected { model: &'a DetectorModel, path: &'a Path },
+}
+
 /// The counts of a [`write_training_shards`] run (also in `meta.json`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ShardsSummary {
@@ -94,6 +108,8 @@ pub struct ShardsSummary {
     pub no_predicted_shape: usize,
     /// Crops whose input mask is a perturbed GT mask ([`super::mask_noise`]).
     pub perturbed_masks: usize,
+    /// Crops whose input mask is a detector's ([`InputMasks::Detected`]).
+    pub detected_masks: usize,
 }
 
 /// The frames to cut: a split of a data set, as `msos crops` was given it.
@@ -107,7 +123,8 @@ pub struct ShardSource<'a> {
 }
 
 /// Cuts `source`'s frames into shards in `out` (created if need be) and writes `meta.json`
-/// last; `on_frame` is called after each frame (from the worker threads). A frame, mesh or
+/// last; `on_frame` is called after each frame (from the worker threads). The refinement
+/// shards' coarse meshes come from `coarse`, the crops' input masks from `masks`. A frame, mesh or
 /// shard that cannot be read or written stops the run with an error naming it; the shards
 /// written before it stay.
 pub fn write_training_shards(
@@ -115,6 +132,7 @@ pub fn write_training_shards(
     out: &Path,
     config: &ShardsConfig,
     coarse: CoarseMeshes<'_>,
+    masks: InputMasks<'_>,
     on_frame: &(dyn Fn() + Sync),
 ) -> Result<ShardsSummary, PipelineError> {
     let (spec, frames) = (source.spec, source.frames);
@@ -128,17 +146,25 @@ pub fn write_training_shards(
         // predicted_refine_sample cuts the prediction's crop with the GT mask.
         return Err(PipelineError::Shards("predicted coarse meshes are cut from the GT masks: they cannot be combined with mask noise".to_owned()));
     }
+    if let InputMasks::Detected { .. } = masks {
+        if matches!(coarse, CoarseMeshes::Predicted { .. }) {
+            return Err(PipelineError::Shards("predicted coarse meshes are cut from the GT masks: they cannot be combined with detected masks".to_owned()));
+        }
+        if !config.instances {
+            return Err(PipelineError::Shards("detected input masks are for the instance crops, and none are written".to_owned()));
+        }
+    }
     std::fs::create_dir_all(out).map_err(shards_error(format!("creating {}", out.display())))?;
     let options = ReadOptions { coord: config.instances, depth: DepthChoice::Skip, gt: GtChoice::Required };
     let shape = ShapeConfig::default();
     let (width, height) = config.detector_size_px;
 
-    let mut summary = ShardsSummary { frames: frames.len(), instances: 0, skipped_instances: 0, no_predicted_shape: 0, perturbed_masks: 0 };
+    let mut summary = ShardsSummary { frames: frames.len(), instances: 0, skipped_instances: 0, no_predicted_shape: 0, perturbed_masks: 0, detected_masks: 0 };
     for (shard_index, chunk) in frames.chunks(config.frames_per_shard).enumerate() {
         let per_frame = chunk
             .par_iter()
             .map(|id| {
-                let sample = frame_samples(spec, id, &options, config, coarse, &shape);
+                let sample = frame_samples(spec, id, &options, config, coarse, masks, &shape);
                 on_frame();
                 sample
             })
@@ -148,7 +174,8 @@ pub fn write_training_shards(
         for frame in per_frame {
             summary.skipped_instances += frame.skipped;
             summary.no_predicted_shape += frame.unpredicted;
-            summary.perturbed_masks += frame.instances.iter().filter(|c| c.mask_perturbed).count();
+            summary.perturbed_masks += frame.instances.iter().filter(|c| c.mask_source == MaskSource::Perturbed).count();
+            summary.detected_masks += frame.instances.iter().filter(|c| c.mask_source == MaskSource::Detected).count();
             crops.extend(frame.instances);
             detector.push(frame.detector);
         }
@@ -184,6 +211,11 @@ pub fn write_training_shards(
         "no_predicted_shape": summary.no_predicted_shape,
         "mask_noise": config.sample.mask_noise.map(|n| serde_json::json!({"probability": n.probability, "seed": n.seed})),
         "perturbed_masks": summary.perturbed_masks,
+        "masks_from": match masks {
+            InputMasks::GroundTruth => None,
+            InputMasks::Detected { path, .. } => Some(serde_json::json!({"detector": path.display().to_string(), "min_mask_iou": MIN_MATCH_IOU})),
+        },
+        "detected_masks": summary.detected_masks,
         "min_pixels": config.sample.min_pixels,
         "crop_size": config.sample.crop.size_px,
         "crop_margin": config.sample.crop.margin,
@@ -231,15 +263,24 @@ fn frame_samples(
     options: &ReadOptions,
     config: &ShardsConfig,
     coarse: CoarseMeshes<'_>,
+    masks: InputMasks<'_>,
     shape: &ShapeConfig,
 ) -> Result<FrameSamples, PipelineError> {
     let frame = read_frame(spec, id, options).map_err(shards_error(format!("frame {id}")))?;
     let mut out = FrameSamples { instances: Vec::new(), skipped: 0, unpredicted: 0, detector: DetectorSamples::None };
     if config.instances {
-        for instance in &frame.instances {
+        let detected = match masks {
+            InputMasks::GroundTruth => vec![None; frame.instances.len()],
+            InputMasks::Detected { model, .. } => {
+                let (width, height) = (frame.color.width(), frame.color.height());
+                let detections = model.detect(frame.color.as_raw(), width, height, &DetectorConfig::default()).map_err(shards_error(format!("frame {id}: the detector")))?;
+                matched_masks(&frame, &detections)
+            }
+        };
+        for (instance, detected) in frame.instances.iter().zip(&detected) {
             let what = || format!("frame {id}, instance {}", instance.instance_id);
             let mesh = read_model_mesh(spec, instance).map_err(shards_error(format!("{}: its GT mesh", what())))?;
-            let mut sample = match instance_sample(&frame, instance, &mesh, &config.sample).map_err(shards_error(what()))? {
+            let mut sample = match instance_sample_with_mask(&frame, instance, &mesh, &config.sample, detected.as_deref()).map_err(shards_error(what()))? {
                 Ok(sample) => sample,
                 Err(Skip::TooSmall { .. } | Skip::NoGroundTruth) => {
                     out.skipped += 1;

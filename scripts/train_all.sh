@@ -239,6 +239,28 @@ $py scripts/export_onnx.py --checkpoint "$work/m8/runs/msos4/last.pt" --out mode
 #   (b): the same with all eleven sets in "$work/m9/mix11", --epochs 1 --lr 7e-5 --seed 6 --init "$work/m9/runs/msos5/last.pt"
 #   NOCS the same way (not shipped either): the four sets cut at --size 96 with --mask-noise 1.0, mixed with
 #   "$work/m8/ncrops_*", then --model nocs --epochs 1 --lr 3e-4 --seed 7 --init "$work/m7/runs/nocs_ft3/last.pt"
+# Not shipped (models/README.md, "MSOS and NOCS trained on detector/2's masks"): the four older sets
+# cut with detector/2's masks (480 px, margin 2.5, threshold 0.3), the perturbed-mask checkpoint
+# (b) 1 epoch on them and the seven GT-mask sets; the NOCS network the same way at 96 px.
+#   det=$work/m10/det2_480_m2.5.onnx
+#   $py scripts/set_onnx_metadata.py models/detector2/detector.onnx $det msos.image_long_side=480 \
+#     msos.score_threshold=0.3 msos.foreground_margin=2.5
+#   for pair in synth_train2:v1s2 r2/v1:v1s4 t12/v2:v2s12 r2/v2:v2s14; do
+#     IFS=: read -r set tag <<< "$pair"
+#     $msos crops "$work/$set" --split train --out "$work/m10/dcrops_$tag" --size 128 --detector none --voxel-frame ray \
+#       --input-f16 --no-refine-shards --masks-from $det
+#     $msos crops "$work/$set" --split train --out "$work/m10/n96_$tag" --size 96 --detector none \
+#       --input-f16 --no-refine-shards --masks-from $det
+#   done
+#   mix_sets crops "$work/m10/mix11" "$work/m6/crops_v1s2:s2v1" "$work/m6/crops_v1s4:s4v1" "$work/m6/crops_v2s12:s12v2" \
+#     "$work/m6/crops_v2s14:s14v2" "$work/m8/crops_v1s5:s5v1" "$work/m8/crops_v2s15:s15v2" "$work/m8/crops_v2s16:s16v2" \
+#     "$work/m10/dcrops_v1s2:d2v1" "$work/m10/dcrops_v1s4:d4v1" "$work/m10/dcrops_v2s12:d12v2" "$work/m10/dcrops_v2s14:d14v2"
+#   $py scripts/train.py --model msos2 --data "$work/m10/mix11" --out "$work/m10/runs/msos7" --epochs 1 --lr 7e-5 --threads 2 \
+#     --seed 10 --init "$work/m9/runs/msos6/last.pt" --nocs-weight 0 --flip-augment 0.5
+#   mix_sets crops "$work/m10/nmix" "$work/m8/ncrops_v1s5:s5v1" "$work/m8/ncrops_v2s15:s15v2" "$work/m8/ncrops_v2s16:s16v2" \
+#     "$work/m10/n96_v1s2:d2v1" "$work/m10/n96_v1s4:d4v1" "$work/m10/n96_v2s12:d12v2" "$work/m10/n96_v2s14:d14v2"
+#   $py scripts/train.py --model nocs --data "$work/m10/nmix" --out "$work/m10/runs/nocs9" --epochs 1 --lr 3e-4 --threads 2 \
+#     --seed 11 --init "$work/m7/runs/nocs_ft3/last.pt"
 # Not shipped (models/README.md, "NOCS at 128 px"): the shipped NOCS checkpoint fine-tuned 3 epochs
 # on the ray-frame mix's 128 px crops (its NOCS targets do not depend on the voxel frame):
 #   $py scripts/train.py --model nocs --data "$work/m6/mix" --out "$work/m7/runs/nocs128" --epochs 3 --lr 5e-4 --threads 2 --seed 2 \
@@ -249,8 +271,10 @@ $py scripts/export_onnx.py --checkpoint "$work/m8/runs/msos4/last.pt" --out mode
 $py scripts/export_onnx.py --checkpoint "$work/m7/runs/nocs_ft3/last.pt" --out models/nocs.onnx --data-seed 2,4,12,14 --data-frames 8920
 $py scripts/export_onnx.py --checkpoint "$work/runs/detector_ft2/last.pt" --out models/detector.onnx --data-seed $train_seed
 $py scripts/export_onnx.py --checkpoint "$work/runs/detector2_s3/last.pt" --out models/detector2/detector.onnx --data-seed 3,13
-# Its foreground margin, calibrated on frames of seeds 2201/2202 (models/README.md, "detector/2's
-# foreground margin"; the calibration table: bash scripts/calibrate_detector2.sh).
-$py scripts/set_onnx_metadata.py models/detector2/detector.onnx models/detector2/detector.onnx msos.foreground_margin=3.0
+# Its letterbox, threshold and foreground margin, calibrated on frames of seeds 2201/2202
+# (models/README.md, "detector/2's foreground margin" and "detector/2 on a 480-pixel letterbox";
+# the margin tables: bash scripts/calibrate_detector2.sh MODEL MARGIN...).
+$py scripts/set_onnx_metadata.py models/detector2/detector.onnx models/detector2/detector.onnx \
+  msos.image_long_side=480 msos.score_threshold=0.45 msos.foreground_margin=3.5
 $msos check-models "$work/synth_val" --split val --models models --json "$work/val_metrics.json"
 sha256sum models/*.onnx models/detector2/detector.onnx

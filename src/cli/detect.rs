@@ -37,7 +37,7 @@ use crate::pipeline::runtime::{Device, Runtime, RuntimeConfig};
 ///
 /// Scores: detector/2's centre confidence, detector/1's mean class probability over the mask.
 /// Detections under --score-threshold are not written (default: detector/2's
-/// `msos.score_threshold`, 0.3, see models/README.md; detector/1 keeps all). An image that cannot be read or run is reported and left out; the others are
+/// `msos.score_threshold`, 0.45 for the shipped model, see models/README.md; detector/1 keeps all). An image that cannot be read or run is reported and left out; the others are
 /// still written, and the exit code is then 3.
 ///
 /// Examples:

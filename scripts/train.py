@@ -431,13 +431,16 @@ def init_from_onnx(model, model_name: str, path: pathlib.Path, make_batch, n: in
     import export_onnx  # noqa: E402  (needs onnx, like the import itself)
     import onnx_import  # noqa: E402
     if model_name in ("msos", "msos2"):
-        wrapper = export_onnx.MsosExport(model)
+        wrapper, key = export_onnx.MsosExport(model), "input"
     elif model_name == "nocs":
-        wrapper = model
+        wrapper, key = model, "input"
+    elif model_name == "detector2":
+        # The export is the network itself; its batches hold the canvases under "image".
+        wrapper, key = model, "image"
     else:
-        raise SystemExit(f"--init {path}: importing an ONNX export is implemented for msos, msos2 and nocs, not {model_name}")
+        raise SystemExit(f"--init {path}: importing an ONNX export is implemented for msos, msos2, nocs and detector2, not {model_name}")
     rows = np.sort(np.random.default_rng(0).permutation(n)[:64])
-    return onnx_import.import_onnx_weights(model, wrapper, path, make_batch(rows)["input"])
+    return onnx_import.import_onnx_weights(model, wrapper, path, make_batch(rows)[key])
 
 
 def main() -> None:
@@ -470,7 +473,7 @@ def main() -> None:
                     help="stop (resumably) after this epoch of the --epochs schedule; 0 = run it all")
     ap.add_argument("--init", type=pathlib.Path,
                     help="start from these weights (fine-tuning: new optimiser and schedule): a train.py checkpoint, or "
-                         "a shipped ONNX export of the same network (onnx_import.py; msos, msos2, nocs)")
+                         "a shipped ONNX export of the same network (onnx_import.py; msos, msos2, nocs, detector2)")
     ap.add_argument("--flip-augment", type=float, default=0.0,
                     help="msos, msos2 with --nocs-weight 0: mirror each crop left-right with this probability, its "
                          "voxel target with it (an exact sample of the mirrored scene: flip_augment); 0 = never")

@@ -258,6 +258,24 @@ class Exports(unittest.TestCase):
             want, got = nocs(x), fresh(x)
         self.assertLess(float((want - got).abs().max()), 1e-4)
 
+    def test_a_detector2_export_imports_to_the_same_function(self):
+        # Three outputs, a global-pool branch whose BatchNorm sees 1x1 maps, depthwise convolutions.
+        det = nets.DetectorNetV2(12)
+        perturb_batchnorms(det)
+        export(self.tmp, "detector", det, "detector2", {"width": 12, "image_width": 320, "image_height": 240})
+        torch.manual_seed(6)
+        fresh, rows = nets.DetectorNetV2(12), torch.randn(64, 3, 96, 128)
+        check = train.init_from_onnx(fresh, "detector2", self.tmp / "detector.onnx", lambda idx: {"image": rows[idx]}, 64)
+        self.assertGreater(check["folded_pairs"], 5)
+        for name in ("semantic", "center", "offset"):
+            self.assertLess(check[f"max_rel_diff_{name}"], 1e-4)
+        x = torch.randn(2, 3, 128, 96)  # another aspect ratio than the calibration batch
+        det.eval()
+        fresh.eval()
+        with torch.no_grad():
+            for w, g in zip(det(x), fresh(x)):
+                self.assertLess(float((w - g).abs().max() / w.abs().max()), 1e-4)
+
     def test_ray_frame_targets_export_as_msos_3_and_are_refused_by_msos_1(self):
         import onnx
         tmp, net = self.tmp, self.net

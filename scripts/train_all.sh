@@ -274,7 +274,15 @@ $py scripts/export_onnx.py --checkpoint "$work/runs/detector2_s3/last.pt" --out 
 # Its letterbox, threshold and foreground margin, calibrated on frames of seeds 2201/2202
 # (models/README.md, "detector/2's foreground margin" and "detector/2 on a 480-pixel letterbox";
 # the margin tables: bash scripts/calibrate_detector2.sh MODEL MARGIN...).
-$py scripts/set_onnx_metadata.py models/detector2/detector.onnx models/detector2/detector.onnx \
+$py scripts/set_onnx_metadata.py models/detector2/detector.onnx "$work/detector2_s3.onnx" \
   msos.image_long_side=480 msos.score_threshold=0.45 msos.foreground_margin=3.5
+# Then 3 epochs from that export without the object-cell weight ("detector/2 fine-tuned without
+# the object-cell weight"), shipped with no margin.
+$py scripts/train.py --model detector2 --data "$work/det3/shards_mix" --batch 16 --width 20 --negatives "$work/photos" \
+  --negative-fraction 0.2 --threads 2 --object-class-weight 0 --out "$work/runs/detector2_w0" --epochs 3 --lr 4e-4 \
+  --seed 12 --init "$work/detector2_s3.onnx"
+$py scripts/export_onnx.py --checkpoint "$work/runs/detector2_w0/last.pt" --out models/detector2/detector.onnx --data-seed 3,13
+$py scripts/set_onnx_metadata.py models/detector2/detector.onnx models/detector2/detector.onnx \
+  msos.image_long_side=480 msos.score_threshold=0.45 msos.foreground_margin=0
 $msos check-models "$work/synth_val" --split val --models models --json "$work/val_metrics.json"
 sha256sum models/*.onnx models/detector2/detector.onnx

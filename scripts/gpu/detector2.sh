@@ -33,7 +33,7 @@ extra=()
 # One schedule of 40 epochs, cut by --max-minutes (resumable: rerun with the returned last.pt
 # in $work/runs/detector2 to go on).
 $python scripts/train.py --model detector2 --data "$work/shards" --out "$work/runs/detector2" --epochs 40 --batch 32 \
-  --lr 2e-3 --width 20 --negatives work/photos --negative-fraction 0.2 --object-class-weight 2 \
+  --lr 2e-3 --width 20 --negatives work/photos --negative-fraction 0.2 --object-class-weight 0 \
   --device "$device" --threads "$(nproc)" --max-minutes "$minutes" "${extra[@]}"
 cp "$work/runs/detector2/last.pt" "$work/runs/detector2/log.jsonl" "$out/"
 if $python -c "import onnx, onnxruntime" 2>/dev/null; then

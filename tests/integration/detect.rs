@@ -67,9 +67,13 @@ fn detect_round_trip(models: &std::path::Path, contract: &str) {
     // In process, the same detector on the same images.
     let detector = DetectorModel::load(runtime(), &models.join("detector.onnx")).unwrap();
     let kind = match detector.kind() {
-        msos::pipeline::models::detector::DetectorKind::Centers { foreground_margin, .. } => {
-            // The shipped model carries its calibrated foreground margin (models/README.md).
-            assert!(foreground_margin > 0.0 && foreground_margin.is_finite(), "msos.foreground_margin {foreground_margin}");
+        msos::pipeline::models::detector::DetectorKind::Centers { long_side, score_threshold, foreground_margin, .. } => {
+            // The shipped model carries the letterbox, threshold and foreground margin calibrated
+            // for it (models/README.md, "detector/2 on a 480-pixel letterbox"; its margin is 0:
+            // trained without the object-cell weight, it needs none).
+            assert_eq!(long_side, 480);
+            assert!((score_threshold - 0.45).abs() < 1e-6, "msos.score_threshold {score_threshold}");
+            assert!(foreground_margin.is_finite() && foreground_margin.abs() < 1e-6, "msos.foreground_margin {foreground_margin}");
             "detector/2"
         }
         msos::pipeline::models::detector::DetectorKind::Segmenter { .. } => "detector/1",

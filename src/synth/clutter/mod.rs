@@ -125,7 +125,7 @@ mod tests {
     use super::*;
     use crate::synth::builder::Part;
     use crate::synth::families::MM;
-    use crate::synth::families::tests::{check_mesh, overlap_fraction};
+    use crate::synth::families::tests::{assert_parts_barely_interpenetrate, check_mesh};
     use nalgebra::{Point3, Vector3};
     use rand::SeedableRng;
 
@@ -219,9 +219,7 @@ mod tests {
         let mut r = rng(6);
         for kind in CLUTTER_KINDS {
             for _ in 0..3 {
-                let c = clutter_kind(kind, &mut r).unwrap();
-                let (fraction, voxels) = overlap_fraction(&c.mesh);
-                assert!(fraction < 0.02 || voxels < 8, "{kind}: {fraction} ({voxels} voxels)");
+                assert_parts_barely_interpenetrate(kind, &clutter_kind(kind, &mut r).unwrap().mesh);
             }
         }
     }

@@ -391,6 +391,13 @@ pub(crate) mod tests {
         (extra as f64 / union.max(1) as f64, extra)
     }
 
+    /// Panics unless `m`'s closed parts overlap in under 2 % of its volume or in fewer than 8
+    /// voxels ([`overlap_fraction`]); `what` names the shape in the message.
+    pub(crate) fn assert_parts_barely_interpenetrate(what: &str, m: &SynthMesh) {
+        let (fraction, voxels) = overlap_fraction(m);
+        assert!(fraction < 0.02 || voxels < 8, "{what}: {fraction} ({voxels} voxels)");
+    }
+
     fn all_families() -> impl Iterator<Item = (Category, &'static str)> {
         FAMILIES.iter().flat_map(|(c, names)| names.iter().map(move |n| (*c, *n)))
     }
@@ -636,9 +643,7 @@ pub(crate) mod tests {
         let mut r = rng(8);
         for (_, family) in all_families() {
             for _ in 0..2 {
-                let s = family_shape(family, &mut r).unwrap();
-                let (fraction, voxels) = overlap_fraction(&s.mesh);
-                assert!(fraction < 0.02 || voxels < 8, "{family}: {fraction} ({voxels} voxels)");
+                assert_parts_barely_interpenetrate(family, &family_shape(family, &mut r).unwrap().mesh);
             }
         }
     }

@@ -30,11 +30,15 @@ from torch.nn import functional as F
 STRIDE = 4
 MIN_INSTANCE_PX = 24  # canvas pixels; smaller instances are ignored (neither object nor background)
 IGNORE = 255
+# The scale augmentation's range (log-uniform) unless `train.py --scale-range` says otherwise: the
+# canvases are 320×240 frames; 1.5 shows objects as large as the shipped 480-pixel letterbox does.
+SCALE_RANGE = (0.55, 1.6)
 
 
 class DetectorV2Data:
     def __init__(self, folder: pathlib.Path, negatives: pathlib.Path | None, negative_fraction: float,
-                 object_class_weight: float = 2.0, device: str = "cpu"):
+                 object_class_weight: float = 2.0, device: str = "cpu",
+                 scale_range: tuple[float, float] = SCALE_RANGE):
         files = sorted(folder.glob("detector2_*.safetensors"))
         if not files:
             raise SystemExit(f"no detector2_*.safetensors in {folder} (run `msos crops --no-instances`)")
@@ -50,6 +54,9 @@ class DetectorV2Data:
         self.negatives = load_negatives(negatives) if negatives else []
         self.negative_fraction = negative_fraction if self.negatives else 0.0
         self.object_class_weight = object_class_weight
+        if not 0.0 < scale_range[0] <= scale_range[1]:
+            raise SystemExit(f"--scale-range {scale_range[0]} {scale_range[1]}: need 0 < LO <= HI")
+        self.scale_range = (float(scale_range[0]), float(scale_range[1]))
         # Augmentation and targets run where the network trains (a GPU makes them cheap).
         self.device = torch.device(device)
         self.mean, self.std = self.mean.to(self.device), self.std.to(self.device)
@@ -64,7 +71,7 @@ class DetectorV2Data:
         images = torch.from_numpy(self.images[idx]).to(dev).permute(0, 3, 1, 2).float()
         inst = torch.from_numpy(self.instances[idx]).to(dev).float().unsqueeze(1)
         classes = torch.from_numpy(self.classes[idx].astype(np.int64)).to(dev)
-        images, inst = random_affine(images, inst, torch.from_numpy(self.pad).to(dev))
+        images, inst = random_affine(images, inst, torch.from_numpy(self.pad).to(dev), self.scale_range)
         if n_neg:
             neg = torch.from_numpy(np.stack([self.negative_crop() for _ in range(n_neg)])).to(dev).permute(0, 3, 1, 2).float()
             images = torch.cat([images, neg])
@@ -111,10 +118,12 @@ def load_negatives(folder: pathlib.Path) -> list[np.ndarray]:
     return photos
 
 
-def random_affine(images: torch.Tensor, inst: torch.Tensor, pad: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """Scale, translate and flip each sample (one warp for image and instance map)."""
+def random_affine(images: torch.Tensor, inst: torch.Tensor, pad: torch.Tensor,
+                  scale_range: tuple[float, float] = SCALE_RANGE) -> tuple[torch.Tensor, torch.Tensor]:
+    """Scale (log-uniform in `scale_range`), translate and flip each sample (one warp for image
+    and instance map)."""
     b = images.shape[0]
-    scale = torch.from_numpy(np.exp(np.random.uniform(np.log(0.55), np.log(1.6), b))).float()
+    scale = torch.from_numpy(np.exp(np.random.uniform(np.log(scale_range[0]), np.log(scale_range[1]), b))).float()
     flip = torch.from_numpy(np.where(np.random.rand(b) < 0.5, -1.0, 1.0)).float()
     # Output point p maps to input (p - t) / s (normalised coordinates); shifts keep some of the
     # image in view.

@@ -458,6 +458,9 @@ def main() -> None:
     ap.add_argument("--negatives", type=pathlib.Path, help="detector2: a folder of photographs with none of the six classes (pure negatives)")
     ap.add_argument("--negative-fraction", type=float, default=0.2, help="detector2: share of each batch that is negatives")
     ap.add_argument("--width", type=int, default=20, help="detector2: network width")
+    ap.add_argument("--scale-range", type=float, nargs=2, metavar=("LO", "HI"), default=list(detector2_data.SCALE_RANGE),
+                    help="detector2: the scale augmentation's range (log-uniform; the canvases are 320x240, so 1.5 shows "
+                         "objects at the size of the shipped 480-pixel letterbox)")
     ap.add_argument("--hidden", type=int, default=64, help="refine: width of the vertex features of the graph convolutions")
     ap.add_argument("--laplacian-weight", type=float, default=0.0, help="refine: weight of the uniform-Laplacian smoothness term (0 = none)")
     ap.add_argument("--nocs-bins", type=int, default=0,
@@ -489,10 +492,12 @@ def main() -> None:
         meta, n = {**refine_data.meta, "hidden": args.hidden, "laplacian_weight": args.laplacian_weight}, len(refine_data)
         make_batch = refine_data.batch
     elif args.model == "detector2":
-        det_data = detector2_data.DetectorV2Data(args.data, args.negatives, args.negative_fraction, args.object_class_weight, args.device)
+        det_data = detector2_data.DetectorV2Data(args.data, args.negatives, args.negative_fraction, args.object_class_weight,
+                                                 args.device, tuple(args.scale_range))
         meta, n = det_data.meta, len(det_data)
         meta = {**meta, "width": args.width, "negatives": str(args.negatives) if args.negatives else None,
-                "negative_fraction": det_data.negative_fraction, "object_class_weight": args.object_class_weight}
+                "negative_fraction": det_data.negative_fraction, "object_class_weight": args.object_class_weight,
+                "scale_range": list(det_data.scale_range)}
         make_batch = det_data.batch
 
         def make(meta):

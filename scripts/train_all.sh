@@ -223,6 +223,22 @@ $py scripts/export_onnx.py --checkpoint "$work/m8/runs/msos4/last.pt" --out mode
   --data-frames 20120
 
 
+# Not shipped (models/README.md, "MSOS: 27,320 training frames, and a weight average"): two more
+# v2 sets (seeds 17, 18), then the shipped checkpoint 1 epoch on all nine sets, lr 1e-4, seed 17;
+# the v2 depth better, the boxes at the noise, the detector rows worse. (The average of its weights
+# and the shipped checkpoint's was measured too.)
+#   for seed in 17 18; do
+#     $msos synth --out "$work/m12/v2s$seed" --split train --scenes 1800 --frames-per-scene 2 --seed $seed \
+#       --photos "$work/photos" --focal-px 400:1600
+#     $msos crops "$work/m12/v2s$seed" --split train --out "$work/m12/crops_v2s$seed" --size 128 --detector none \
+#       --voxel-frame ray --input-f16 --no-refine-shards
+#   done
+#   mix_sets crops "$work/m12/mix" "$work/m6/crops_v1s4:s4v1" "$work/m6/crops_v2s14:s14v2" "$work/m6/crops_v1s2:s2v1" \
+#     "$work/m6/crops_v2s12:s12v2" "$work/m8/crops_v1s5:s5v1" "$work/m8/crops_v2s15:s15v2" "$work/m8/crops_v2s16:s16v2" \
+#     "$work/m12/crops_v2s17:s17v2" "$work/m12/crops_v2s18:s18v2"
+#   $py scripts/train.py --model msos2 --data "$work/m12/mix" --out "$work/m12/runs/msos8" --epochs 1 --lr 1e-4 --threads 2 \
+#     --seed 17 --init "$work/m8/runs/msos4/last.pt" --nocs-weight 0 --flip-augment 0.5
+
 # Not shipped (models/README.md, "MSOS trained on perturbed masks"): the four older sets cut again
 # with detector-like mask errors, then the shipped checkpoint 2 epochs on them and the three newer
 # GT-mask sets (a), then 1 epoch on all eleven (b); better with detector/2 masks, a real photo's
@@ -284,5 +300,11 @@ $py scripts/train.py --model detector2 --data "$work/det3/shards_mix" --batch 16
 $py scripts/export_onnx.py --checkpoint "$work/runs/detector2_w0/last.pt" --out models/detector2/detector.onnx --data-seed 3,13
 $py scripts/set_onnx_metadata.py models/detector2/detector.onnx models/detector2/detector.onnx \
   msos.image_long_side=480 msos.score_threshold=0.45 msos.foreground_margin=0
+# Not shipped (models/README.md, "detector/2 with its scale augmentation at the letterbox it runs
+# on"): the same fine-tune from the shipped export with the scale augmentation at 0.9-2.2; better
+# v1 boxes, worse v2 ones. Its margin 0.25 from bash scripts/calibrate_detector2.sh.
+#   $py scripts/train.py --model detector2 --data "$work/det3/shards_mix" --batch 16 --width 20 --negatives "$work/photos" \
+#     --negative-fraction 0.2 --threads 2 --object-class-weight 0 --out "$work/m12/runs/det_scale" --epochs 3 --lr 4e-4 \
+#     --seed 13 --scale-range 0.9 2.2 --init models/detector2/detector.onnx
 $msos check-models "$work/synth_val" --split val --models models --json "$work/val_metrics.json"
 sha256sum models/*.onnx models/detector2/detector.onnx

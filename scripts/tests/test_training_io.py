@@ -295,5 +295,25 @@ class Exports(unittest.TestCase):
         self.assertEqual(props["msos.contract"], "nocs/1")
 
 
+class DetectorScaleAugmentation(unittest.TestCase):
+    def test_the_warp_scales_by_a_draw_from_the_given_range(self):
+        import detector2_data
+
+        # A horizontal ramp (value = column): after a warp by scale s the centre's columns step by
+        # 1/s (the flip only changes the sign), whatever the shift, which keeps the centre inside.
+        h, w = 48, 64
+        ramp = torch.arange(w, dtype=torch.float32).view(1, 1, 1, w).expand(8, 3, h, w).contiguous()
+        inst = torch.zeros(8, 1, h, w)
+        pad = torch.zeros(3)
+        for lo, hi in [(2.0, 2.0), (0.8, 0.8), (0.9, 2.2)]:
+            np.random.seed(3)
+            out, _ = detector2_data.random_affine(ramp, inst, pad, (lo, hi))
+            step = (out[:, 0, h // 2, w // 2 + 1] - out[:, 0, h // 2, w // 2 - 1]).abs() / 2.0
+            scales = 1.0 / step
+            self.assertTrue(bool(((scales > lo - 1e-3) & (scales < hi + 1e-3)).all()), (lo, hi, scales.tolist()))
+        # The default range is the one the shipped detector/2 was trained with.
+        self.assertEqual(detector2_data.SCALE_RANGE, (0.55, 1.6))
+
+
 if __name__ == "__main__":
     unittest.main()

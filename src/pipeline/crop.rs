@@ -156,20 +156,43 @@ pub fn crop_detection(rgb: &[u8], mask: &[bool], width: u32, height: u32, bbox: 
     let window = CropWindow::for_box(bbox, config)?;
     let p = config.size_px;
     let plane = p * p;
+    // `image_from_crop` is separable: column i samples at the same x in every row, and row j
+    // at the same y in every column, so each axis's taps are computed once per crop.
+    let columns: Vec<AxisTaps> = (0..p).map(|i| AxisTaps::new(window.image_from_crop(i as f64, 0.0).x, width)).collect();
+    let rows: Vec<AxisTaps> = (0..p).map(|j| AxisTaps::new(window.image_from_crop(0.0, j as f64).y, height)).collect();
+    let w = width as usize;
     let mut input = vec![0.0f32; INPUT_CHANNELS * plane];
-    for j in 0..p {
-        for i in 0..p {
-            let at = window.image_from_crop(i as f64, j as f64);
-            let colour = sample_bilinear_rgb(rgb, width, height, at);
+    let (colour_planes, mask_plane) = input.split_at_mut(3 * plane);
+    for (j, row) in rows.iter().enumerate() {
+        for (i, column) in columns.iter().enumerate() {
+            let colour = bilinear_rgb(rgb, w, column, row);
             let k = j * p + i;
             for c in 0..3 {
-                input[c * plane + k] = (colour[c] / 255.0 - RGB_MEAN[c]) / RGB_STD[c];
+                colour_planes[c * plane + k] = (colour[c] / 255.0 - RGB_MEAN[c]) / RGB_STD[c];
             }
-            let inside = nearest_index(at, width, height).is_some_and(|idx| mask[idx]);
-            input[3 * plane + k] = if inside { 1.0 } else { 0.0 };
+            let inside = matches!((column.nearest, row.nearest), (Some(x), Some(y)) if mask[y * w + x]);
+            mask_plane[k] = if inside { 1.0 } else { 0.0 };
         }
     }
     Some(Crop { window, input })
+}
+
+/// Where one crop column (or row) samples the image along its axis: the two bilinear taps, the
+/// weight of the second, and the nearest pixel (the mask's sample); `None` beyond the image.
+#[derive(Debug, Clone, Copy)]
+struct AxisTaps {
+    low: Option<usize>,
+    high: Option<usize>,
+    high_weight: f32,
+    nearest: Option<usize>,
+}
+
+impl AxisTaps {
+    fn new(at: f64, extent: u32) -> Self {
+        let inside = |v: f64| (v >= 0.0 && v < f64::from(extent)).then_some(v as usize);
+        let low = at.floor();
+        Self { low: inside(low), high: inside(low + 1.0), high_weight: (at - low) as f32, nearest: inside(at.round()) }
+    }
 }
 
 fn nearest_index(at: Point2<f64>, width: u32, height: u32) -> Option<usize> {
@@ -178,19 +201,23 @@ fn nearest_index(at: Point2<f64>, width: u32, height: u32) -> Option<usize> {
     (col >= 0.0 && row >= 0.0 && col < width as f64 && row < height as f64).then(|| row as usize * width as usize + col as usize)
 }
 
-/// Bilinear RGB at image coordinates, with black beyond the image (the zero padding).
-fn sample_bilinear_rgb(rgb: &[u8], width: u32, height: u32, at: Point2<f64>) -> [f32; 3] {
-    let x0 = at.x.floor();
-    let y0 = at.y.floor();
-    let fx = (at.x - x0) as f32;
-    let fy = (at.y - y0) as f32;
+/// Bilinear RGB of a row-major image `w` pixels wide at one column's and one row's taps, with
+/// black beyond the image (the zero padding). Taps of zero weight are skipped.
+fn bilinear_rgb(rgb: &[u8], w: usize, column: &AxisTaps, row: &AxisTaps) -> [f32; 3] {
+    let (fx, fy) = (column.high_weight, row.high_weight);
+    let taps = [
+        (column.low, row.low, (1.0 - fx) * (1.0 - fy)),
+        (column.high, row.low, fx * (1.0 - fy)),
+        (column.low, row.high, (1.0 - fx) * fy),
+        (column.high, row.high, fx * fy),
+    ];
     let mut out = [0.0f32; 3];
-    for (dx, dy, weight) in [(0.0, 0.0, (1.0 - fx) * (1.0 - fy)), (1.0, 0.0, fx * (1.0 - fy)), (0.0, 1.0, (1.0 - fx) * fy), (1.0, 1.0, fx * fy)] {
-        let (col, row) = (x0 + dx, y0 + dy);
-        if weight == 0.0 || col < 0.0 || row < 0.0 || col >= width as f64 || row >= height as f64 {
+    for (x, y, weight) in taps {
+        let (Some(x), Some(y)) = (x, y) else { continue };
+        if weight == 0.0 {
             continue;
         }
-        let k = 3 * (row as usize * width as usize + col as usize);
+        let k = 3 * (y * w + x);
         for c in 0..3 {
             out[c] += weight * rgb[k + c] as f32;
         }
@@ -204,6 +231,58 @@ mod tests {
 
     fn bbox(x0: f64, y0: f64, x1: f64, y1: f64) -> PixelBox {
         PixelBox { x_min: x0, y_min: y0, x_max: x1, y_max: y1 }
+    }
+
+    /// The crop as it was cut before its sampling positions were made separable (2026-12-24):
+    /// every pixel's position, taps and weights computed on their own.
+    fn reference_crop(rgb: &[u8], mask: &[bool], width: u32, height: u32, window: &CropWindow) -> Vec<f32> {
+        let p = window.size_px;
+        let plane = p * p;
+        let mut input = vec![0.0f32; INPUT_CHANNELS * plane];
+        for j in 0..p {
+            for i in 0..p {
+                let at = window.image_from_crop(i as f64, j as f64);
+                let (x0, y0) = (at.x.floor(), at.y.floor());
+                let (fx, fy) = ((at.x - x0) as f32, (at.y - y0) as f32);
+                let mut colour = [0.0f32; 3];
+                for (dx, dy, weight) in [(0.0, 0.0, (1.0 - fx) * (1.0 - fy)), (1.0, 0.0, fx * (1.0 - fy)), (0.0, 1.0, (1.0 - fx) * fy), (1.0, 1.0, fx * fy)] {
+                    let (col, row) = (x0 + dx, y0 + dy);
+                    if weight == 0.0 || col < 0.0 || row < 0.0 || col >= width as f64 || row >= height as f64 {
+                        continue;
+                    }
+                    let k = 3 * (row as usize * width as usize + col as usize);
+                    for c in 0..3 {
+                        colour[c] += weight * rgb[k + c] as f32;
+                    }
+                }
+                let k = j * p + i;
+                for c in 0..3 {
+                    input[c * plane + k] = (colour[c] / 255.0 - RGB_MEAN[c]) / RGB_STD[c];
+                }
+                input[3 * plane + k] = if nearest_index(at, width, height).is_some_and(|idx| mask[idx]) { 1.0 } else { 0.0 };
+            }
+        }
+        input
+    }
+
+    #[test]
+    fn separable_sampling_is_bit_identical_to_per_pixel_sampling() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let (w, h) = (97u32, 61u32);
+        let rgb: Vec<u8> = (0..3 * w * h).map(|_| rng.random()).collect();
+        let mask: Vec<bool> = (0..w * h).map(|_| rng.random_bool(0.5)).collect();
+        for case in 0..200 {
+            // Boxes inside, across the border and beyond it; sizes from a few pixels to more than the image.
+            let (x0, y0) = (rng.random_range(-40.0..120.0), rng.random_range(-30.0..80.0));
+            let (bw, bh) = (rng.random_range(0.0..130.0), rng.random_range(0.0..90.0));
+            let bbox = PixelBox { x_min: x0, y_min: y0, x_max: x0 + bw, y_max: y0 + bh };
+            let size_px = [1, 7, 32, 96, 128][case % 5];
+            let config = CropConfig { size_px, margin: rng.random_range(0.0..0.5) };
+            let crop = crop_detection(&rgb, &mask, w, h, &bbox, &config).unwrap();
+            let reference = reference_crop(&rgb, &mask, w, h, &crop.window);
+            assert!(crop.input.iter().zip(&reference).all(|(a, b)| a.to_bits() == b.to_bits()), "case {case}: {bbox:?} at {size_px} px");
+        }
     }
 
     #[test]

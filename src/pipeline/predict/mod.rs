@@ -337,16 +337,24 @@ pub fn predict_image(
     let start = Instant::now();
     let mut objects: Vec<ObjectPrediction> = Vec::with_capacity(detections.len());
     let mut crops: Vec<(usize, Crop)> = Vec::new();
-    for (index, detection) in detections.iter().enumerate() {
-        let object = ObjectPrediction::new(index, detection);
-        match prepare(detection, object.mask_area_px, rgb, size, config) {
-            Ok(crop) => crops.push((index, crop)),
-            Err((stage, reason)) => {
-                objects.push(object.failed(stage, reason));
-                continue;
+    // The crops are independent: cut in parallel, gathered in detection order.
+    let prepared: Vec<_> = detections
+        .par_iter()
+        .enumerate()
+        .map(|(index, detection)| {
+            let object = ObjectPrediction::new(index, detection);
+            let crop = prepare(detection, object.mask_area_px, rgb, size, config);
+            (object, crop)
+        })
+        .collect();
+    for (object, crop) in prepared {
+        match crop {
+            Ok(crop) => {
+                crops.push((object.index, crop));
+                objects.push(object);
             }
+            Err((stage, reason)) => objects.push(object.failed(stage, reason)),
         }
-        objects.push(object);
     }
     let mut timings = ImageTimings { crop_ms: ms_since(start), ..ImageTimings::default() };
 
@@ -367,10 +375,9 @@ pub fn predict_image(
             Vec::new()
         } else {
             let config = CropConfig { size_px: nocs_size, ..config.crop };
-            crops.iter().map(|(i, _)| Ok((*i, recrop(&detections[*i], rgb, size, &config)?))).collect::<Result<_, PipelineError>>()?
+            crops.par_iter().map(|(i, _)| Ok((*i, recrop(&detections[*i], rgb, size, &config)?))).collect::<Result<_, PipelineError>>()?
         };
         let nocs_from = if nocs_crops.is_empty() { &crops } else { &nocs_crops };
-        let nocs_windows: Vec<CropWindow> = nocs_from.iter().map(|(_, c)| c.window).collect();
         // With a given NOCS map the network's answer would be thrown away: it is not run.
         let nocs = match modes.nocs {
             NocsSource::Model => {
@@ -402,13 +409,18 @@ pub fn predict_image(
         let predicted: Vec<ObjectPrediction> = crops
             .par_iter()
             .zip(&msos)
-            .zip(nocs.par_iter().zip(&nocs_windows))
-            .map(|(((index, crop), out), (nocs_map, nocs_window))| {
+            .zip(nocs.par_iter().zip(nocs_from.par_iter()))
+            .map(|(((index, crop), out), (nocs_map, (_, nocs_crop)))| {
+                let nocs_window = &nocs_crop.window;
                 let refine_crop = |mesh: &TriMesh, projection: &CropProjection| {
+                    // The refinement's crop is the MSOS or the NOCS network's when it has that
+                    // size (the same window and margin, so the same values); else its own.
                     if refine_crop_config.size_px == crop.window.size_px {
                         return networks.refine(&crop.input, mesh, projection);
                     }
-                    // The refinement takes crops of another size: cut from the same window.
+                    if refine_crop_config.size_px == nocs_window.size_px {
+                        return networks.refine(&nocs_crop.input, mesh, projection);
+                    }
                     let own = recrop(&detections[*index], rgb, size, &refine_crop_config)?;
                     networks.refine(&own.input, mesh, projection)
                 };

@@ -298,13 +298,21 @@ $py scripts/train.py --model detector2 --data "$work/det3/shards_mix" --batch 16
   --negative-fraction 0.2 --threads 2 --object-class-weight 0 --out "$work/runs/detector2_w0" --epochs 3 --lr 4e-4 \
   --seed 12 --init "$work/detector2_s3.onnx"
 $py scripts/export_onnx.py --checkpoint "$work/runs/detector2_w0/last.pt" --out models/detector2/detector.onnx --data-seed 3,13
-$py scripts/set_onnx_metadata.py models/detector2/detector.onnx models/detector2/detector.onnx \
+$py scripts/set_onnx_metadata.py models/detector2/detector.onnx "$work/detector2_w0.onnx" \
   msos.image_long_side=480 msos.score_threshold=0.45 msos.foreground_margin=0
+# Then 6 more epochs from that export, lr 3e-4 ("detector/2: 6 more epochs"), shipped with the
+# margin its calibration gave (0.25; bash scripts/calibrate_detector2.sh MODEL -0.25 0 0.25 0.5).
+$py scripts/train.py --model detector2 --data "$work/det3/shards_mix" --batch 16 --width 20 --negatives "$work/photos" \
+  --negative-fraction 0.2 --threads 2 --object-class-weight 0 --out "$work/runs/detector2_long" --epochs 6 --lr 3e-4 \
+  --seed 14 --init "$work/detector2_w0.onnx"
+$py scripts/export_onnx.py --checkpoint "$work/runs/detector2_long/last.pt" --out models/detector2/detector.onnx --data-seed 3,13
+$py scripts/set_onnx_metadata.py models/detector2/detector.onnx models/detector2/detector.onnx \
+  msos.image_long_side=480 msos.score_threshold=0.45 msos.foreground_margin=0.25
 # Not shipped (models/README.md, "detector/2 with its scale augmentation at the letterbox it runs
 # on"): the same fine-tune from the shipped export with the scale augmentation at 0.9-2.2; better
 # v1 boxes, worse v2 ones. Its margin 0.25 from bash scripts/calibrate_detector2.sh.
 #   $py scripts/train.py --model detector2 --data "$work/det3/shards_mix" --batch 16 --width 20 --negatives "$work/photos" \
 #     --negative-fraction 0.2 --threads 2 --object-class-weight 0 --out "$work/m12/runs/det_scale" --epochs 3 --lr 4e-4 \
-#     --seed 13 --scale-range 0.9 2.2 --init models/detector2/detector.onnx
+#     --seed 13 --scale-range 0.9 2.2 --init "$work/detector2_w0.onnx"
 $msos check-models "$work/synth_val" --split val --models models --json "$work/val_metrics.json"
 sha256sum models/*.onnx models/detector2/detector.onnx

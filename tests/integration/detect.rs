@@ -69,11 +69,12 @@ fn detect_round_trip(models: &std::path::Path, contract: &str) {
     let kind = match detector.kind() {
         msos::pipeline::models::detector::DetectorKind::Centers { long_side, score_threshold, foreground_margin, .. } => {
             // The shipped model carries the letterbox, threshold and foreground margin calibrated
-            // for it (models/README.md, "detector/2 on a 480-pixel letterbox"; its margin is 0:
-            // trained without the object-cell weight, it needs none).
+            // for it (models/README.md, "detector/2 on a 480-pixel letterbox"; its margin is 0.25:
+            // trained without the object-cell weight, it needs next to none; "detector/2: 6 more
+            // epochs").
             assert_eq!(long_side, 480);
             assert!((score_threshold - 0.45).abs() < 1e-6, "msos.score_threshold {score_threshold}");
-            assert!(foreground_margin.is_finite() && foreground_margin.abs() < 1e-6, "msos.foreground_margin {foreground_margin}");
+            assert!((foreground_margin - 0.25).abs() < 1e-6, "msos.foreground_margin {foreground_margin}");
             "detector/2"
         }
         msos::pipeline::models::detector::DetectorKind::Segmenter { .. } => "detector/1",
@@ -184,8 +185,7 @@ fn detect_reports_a_bad_image_and_still_writes_the_others() {
 }
 
 /// The held-out negatives (40 real photographs with none of the six classes, never trained on):
-/// the detector/2 model finds none in them (models/README.md; 1 before its 480-pixel letterbox and
-/// 0.45 threshold); this holds it to issue 11's target, at most 0.1 per photo, so that a model
+/// the shipped detector/2 model finds 1 in them (models/README.md); this holds it to issue 11's target, at most 0.1 per photo, so that a model
 /// that starts hallucinating fails. (The detector/1 model finds 300, 7.5 per photo.)
 #[test]
 fn detector2_stays_quiet_on_real_photos_without_the_classes() {

@@ -48,6 +48,23 @@ mix_shards() {
   mix_sets "$1" "$2" "$3:v1" "$4:v2"
 }
 
+# detector2_finetune RUN EPOCHS LR SEED INIT OUT [TRAIN_ARGS...]: detector/2 trained from the
+# export INIT on the detector/2 shards without the object-cell weight, exported to OUT.
+detector2_finetune() {
+  local run=$1 epochs=$2 lr=$3 seed=$4 init=$5 out=$6
+  shift 6
+  $py scripts/train.py --model detector2 --data "$work/det3/shards_mix" --batch 16 --width 20 --negatives "$work/photos" \
+    --negative-fraction 0.2 --threads 2 --object-class-weight 0 --out "$work/runs/$run" --epochs "$epochs" --lr "$lr" \
+    --seed "$seed" --init "$init" "$@"
+  $py scripts/export_onnx.py --checkpoint "$work/runs/$run/last.pt" --out "$out" --data-seed 3,13
+}
+
+# detector2_settings IN OUT MARGIN: detector/2's calibrated letterbox and threshold (480, 0.45)
+# and foreground MARGIN written into the export's metadata.
+detector2_settings() {
+  $py scripts/set_onnx_metadata.py "$1" "$2" msos.image_long_side=480 msos.score_threshold=0.45 "msos.foreground_margin=$3"
+}
+
 $msos synth --out "$work/synth_train" --split train --scenes "$scenes" --frames-per-scene "$frames" --seed $train_seed --style v1
 $msos synth --out "$work/synth_val" --split val --scenes "$val_scenes" --frames-per-scene 4 --seed $val_seed --style v1
 $msos crops "$work/synth_train" --split train --out "$work/crops" --size 96 --detector v1
@@ -290,29 +307,19 @@ $py scripts/export_onnx.py --checkpoint "$work/runs/detector2_s3/last.pt" --out 
 # Its letterbox, threshold and foreground margin, calibrated on frames of seeds 2201/2202
 # (models/README.md, "detector/2's foreground margin" and "detector/2 on a 480-pixel letterbox";
 # the margin tables: bash scripts/calibrate_detector2.sh MODEL MARGIN...).
-$py scripts/set_onnx_metadata.py models/detector2/detector.onnx "$work/detector2_s3.onnx" \
-  msos.image_long_side=480 msos.score_threshold=0.45 msos.foreground_margin=3.5
+detector2_settings models/detector2/detector.onnx "$work/detector2_s3.onnx" 3.5
 # Then 3 epochs from that export without the object-cell weight ("detector/2 fine-tuned without
 # the object-cell weight"), shipped with no margin.
-$py scripts/train.py --model detector2 --data "$work/det3/shards_mix" --batch 16 --width 20 --negatives "$work/photos" \
-  --negative-fraction 0.2 --threads 2 --object-class-weight 0 --out "$work/runs/detector2_w0" --epochs 3 --lr 4e-4 \
-  --seed 12 --init "$work/detector2_s3.onnx"
-$py scripts/export_onnx.py --checkpoint "$work/runs/detector2_w0/last.pt" --out models/detector2/detector.onnx --data-seed 3,13
-$py scripts/set_onnx_metadata.py models/detector2/detector.onnx "$work/detector2_w0.onnx" \
-  msos.image_long_side=480 msos.score_threshold=0.45 msos.foreground_margin=0
+detector2_finetune detector2_w0 3 4e-4 12 "$work/detector2_s3.onnx" models/detector2/detector.onnx
+detector2_settings models/detector2/detector.onnx "$work/detector2_w0.onnx" 0
 # Then 6 more epochs from that export, lr 3e-4 ("detector/2: 6 more epochs"), shipped with the
 # margin its calibration gave (0.25; bash scripts/calibrate_detector2.sh MODEL -0.25 0 0.25 0.5).
-$py scripts/train.py --model detector2 --data "$work/det3/shards_mix" --batch 16 --width 20 --negatives "$work/photos" \
-  --negative-fraction 0.2 --threads 2 --object-class-weight 0 --out "$work/runs/detector2_long" --epochs 6 --lr 3e-4 \
-  --seed 14 --init "$work/detector2_w0.onnx"
-$py scripts/export_onnx.py --checkpoint "$work/runs/detector2_long/last.pt" --out models/detector2/detector.onnx --data-seed 3,13
-$py scripts/set_onnx_metadata.py models/detector2/detector.onnx models/detector2/detector.onnx \
-  msos.image_long_side=480 msos.score_threshold=0.45 msos.foreground_margin=0.25
+detector2_finetune detector2_long 6 3e-4 14 "$work/detector2_w0.onnx" models/detector2/detector.onnx
+detector2_settings models/detector2/detector.onnx models/detector2/detector.onnx 0.25
 # Not shipped (models/README.md, "detector/2 with its scale augmentation at the letterbox it runs
-# on"): the same fine-tune from the shipped export with the scale augmentation at 0.9-2.2; better
-# v1 boxes, worse v2 ones. Its margin 0.25 from bash scripts/calibrate_detector2.sh.
-#   $py scripts/train.py --model detector2 --data "$work/det3/shards_mix" --batch 16 --width 20 --negatives "$work/photos" \
-#     --negative-fraction 0.2 --threads 2 --object-class-weight 0 --out "$work/m12/runs/det_scale" --epochs 3 --lr 4e-4 \
-#     --seed 13 --scale-range 0.9 2.2 --init "$work/detector2_w0.onnx"
+# on"): the fine-tune without the object-cell weight again from its export, with the scale
+# augmentation at 0.9-2.2; better v1 boxes, worse v2 ones. Its margin 0.25 from bash
+# scripts/calibrate_detector2.sh.
+#   detector2_finetune det_scale 3 4e-4 13 "$work/detector2_w0.onnx" "$work/det_scale.onnx" --scale-range 0.9 2.2
 $msos check-models "$work/synth_val" --split val --models models --json "$work/val_metrics.json"
 sha256sum models/*.onnx models/detector2/detector.onnx

@@ -126,15 +126,28 @@ impl CropWindow {
 
     /// Resamples a row-major single-value map by nearest pixel; `outside` beyond the image.
     pub fn sample_nearest<T: Copy>(&self, map: &[T], width: u32, height: u32, outside: T) -> Vec<T> {
-        let p = self.size_px;
-        let mut out = Vec::with_capacity(p * p);
-        for j in 0..p {
-            for i in 0..p {
-                let at = self.image_from_crop(i as f64, j as f64);
-                out.push(nearest_index(at, width, height).map_or(outside, |k| map[k]));
+        let (columns, rows) = self.axis_taps(width, height);
+        let w = width as usize;
+        let mut out = Vec::with_capacity(self.size_px * self.size_px);
+        for row in &rows {
+            for column in &columns {
+                out.push(match (column.nearest, row.nearest) {
+                    (Some(x), Some(y)) => map[y * w + x],
+                    _ => outside,
+                });
             }
         }
         out
+    }
+
+    /// Where the crop's columns and rows sample an image of `width`×`height` pixels.
+    /// `image_from_crop` is separable (column i samples at the same x in every row, row j at
+    /// the same y in every column), so each axis's taps are computed once per crop.
+    fn axis_taps(&self, width: u32, height: u32) -> (Vec<AxisTaps>, Vec<AxisTaps>) {
+        let p = self.size_px;
+        let columns = (0..p).map(|i| AxisTaps::new(self.image_from_crop(i as f64, 0.0).x, width)).collect();
+        let rows = (0..p).map(|j| AxisTaps::new(self.image_from_crop(0.0, j as f64).y, height)).collect();
+        (columns, rows)
     }
 }
 
@@ -156,10 +169,7 @@ pub fn crop_detection(rgb: &[u8], mask: &[bool], width: u32, height: u32, bbox: 
     let window = CropWindow::for_box(bbox, config)?;
     let p = config.size_px;
     let plane = p * p;
-    // `image_from_crop` is separable: column i samples at the same x in every row, and row j
-    // at the same y in every column, so each axis's taps are computed once per crop.
-    let columns: Vec<AxisTaps> = (0..p).map(|i| AxisTaps::new(window.image_from_crop(i as f64, 0.0).x, width)).collect();
-    let rows: Vec<AxisTaps> = (0..p).map(|j| AxisTaps::new(window.image_from_crop(0.0, j as f64).y, height)).collect();
+    let (columns, rows) = window.axis_taps(width, height);
     let w = width as usize;
     let mut input = vec![0.0f32; INPUT_CHANNELS * plane];
     let (colour_planes, mask_plane) = input.split_at_mut(3 * plane);
@@ -195,12 +205,6 @@ impl AxisTaps {
     }
 }
 
-fn nearest_index(at: Point2<f64>, width: u32, height: u32) -> Option<usize> {
-    let col = at.x.round();
-    let row = at.y.round();
-    (col >= 0.0 && row >= 0.0 && col < width as f64 && row < height as f64).then(|| row as usize * width as usize + col as usize)
-}
-
 /// Bilinear RGB of a row-major image `w` pixels wide at one column's and one row's taps, with
 /// black beyond the image (the zero padding). Taps of zero weight are skipped.
 fn bilinear_rgb(rgb: &[u8], w: usize, column: &AxisTaps, row: &AxisTaps) -> [f32; 3] {
@@ -231,6 +235,13 @@ mod tests {
 
     fn bbox(x0: f64, y0: f64, x1: f64, y1: f64) -> PixelBox {
         PixelBox { x_min: x0, y_min: y0, x_max: x1, y_max: y1 }
+    }
+
+    /// The nearest pixel's index as the per-pixel code took it.
+    fn nearest_index(at: Point2<f64>, width: u32, height: u32) -> Option<usize> {
+        let col = at.x.round();
+        let row = at.y.round();
+        (col >= 0.0 && row >= 0.0 && col < width as f64 && row < height as f64).then(|| row as usize * width as usize + col as usize)
     }
 
     /// The crop as it was cut before its sampling positions were made separable (2026-12-24):
@@ -282,6 +293,11 @@ mod tests {
             let crop = crop_detection(&rgb, &mask, w, h, &bbox, &config).unwrap();
             let reference = reference_crop(&rgb, &mask, w, h, &crop.window);
             assert!(crop.input.iter().zip(&reference).all(|(a, b)| a.to_bits() == b.to_bits()), "case {case}: {bbox:?} at {size_px} px");
+            let ids: Vec<u32> = (0..w * h).collect();
+            let nearest: Vec<u32> = (0..size_px * size_px)
+                .map(|k| nearest_index(crop.window.image_from_crop((k % size_px) as f64, (k / size_px) as f64), w, h).map_or(u32::MAX, |i| ids[i]))
+                .collect();
+            assert_eq!(crop.window.sample_nearest(&ids, w, h, u32::MAX), nearest, "case {case}: nearest samples");
         }
     }
 

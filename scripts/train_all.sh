@@ -49,14 +49,16 @@ mix_shards() {
 }
 
 # detector2_finetune RUN EPOCHS LR SEED INIT OUT [TRAIN_ARGS...]: detector/2 trained from the
-# export INIT on the detector/2 shards without the object-cell weight, exported to OUT.
+# export INIT on the detector/2 shards $det2_data (data seeds $det2_seeds) without the object-cell
+# weight, exported to OUT.
+det2_data=$work/det3/shards_mix det2_seeds=3,13
 detector2_finetune() {
   local run=$1 epochs=$2 lr=$3 seed=$4 init=$5 out=$6
   shift 6
-  $py scripts/train.py --model detector2 --data "$work/det3/shards_mix" --batch 16 --width 20 --negatives "$work/photos" \
+  $py scripts/train.py --model detector2 --data "$det2_data" --batch 16 --width 20 --negatives "$work/photos" \
     --negative-fraction 0.2 --threads 2 --object-class-weight 0 --out "$work/runs/$run" --epochs "$epochs" --lr "$lr" \
     --seed "$seed" --init "$init" "$@"
-  $py scripts/export_onnx.py --checkpoint "$work/runs/$run/last.pt" --out "$out" --data-seed 3,13
+  $py scripts/export_onnx.py --checkpoint "$work/runs/$run/last.pt" --out "$out" --data-seed "$det2_seeds"
 }
 
 # detector2_settings IN OUT MARGIN: detector/2's calibrated letterbox and threshold (480, 0.45)
@@ -314,12 +316,28 @@ detector2_finetune detector2_w0 3 4e-4 12 "$work/detector2_s3.onnx" models/detec
 detector2_settings models/detector2/detector.onnx "$work/detector2_w0.onnx" 0
 # Then 6 more epochs from that export, lr 3e-4 ("detector/2: 6 more epochs"), shipped with the
 # margin its calibration gave (0.25; bash scripts/calibrate_detector2.sh MODEL -0.25 0 0.25 0.5).
-detector2_finetune detector2_long 6 3e-4 14 "$work/detector2_w0.onnx" models/detector2/detector.onnx
+detector2_finetune detector2_long 6 3e-4 14 "$work/detector2_w0.onnx" "$work/detector2_long.onnx"
+detector2_settings "$work/detector2_long.onnx" "$work/detector2_long.onnx" 0.25
+# Then 6 more epochs from that export on the two sets and a third, new v2 set (seed 23; 9,120
+# frames), lr 3e-4 ("detector/2 on a third v2 set"), shipped at the same margin (0.25 was again the
+# best of 0 / 0.25 / 0.5 on the calibration sets).
+$msos synth --out "$work/det3/v2s23" --split train --scenes 900 --frames-per-scene 4 --seed 23 \
+  --photos "$work/photos" --focal-px 400:1600
+$msos crops "$work/det3/v2s23" --split train --out "$work/det3/shards_v2s23" --no-instances
+mix_sets detector2 "$work/det3/shards_mix3" "$work/det3/shards_v1:v1" "$work/det3/shards_v2:v2" "$work/det3/shards_v2s23:v2s23"
+det2_data=$work/det3/shards_mix3 det2_seeds=3,13,23
+detector2_finetune detector2_more 6 3e-4 15 "$work/detector2_long.onnx" models/detector2/detector.onnx
 detector2_settings models/detector2/detector.onnx models/detector2/detector.onnx 0.25
+# Not shipped (models/README.md, "A fourth v2 set"): that export 6 more epochs with a fourth v2 set
+# (seed 24) in the mix, seed 16; better v2 masks, worse boxes and rotations on both sets:
+#   $msos synth --out "$work/det3/v2s24" --split train --scenes 900 --frames-per-scene 4 --seed 24 --photos "$work/photos" --focal-px 400:1600
+#   $msos crops "$work/det3/v2s24" --split train --out "$work/det3/shards_v2s24" --no-instances
+#   mix_sets detector2 "$work/det3/shards_mix4" "$work/det3/shards_v1:v1" "$work/det3/shards_v2:v2" "$work/det3/shards_v2s23:v2s23" "$work/det3/shards_v2s24:v2s24"
+#   det2_data=$work/det3/shards_mix4 det2_seeds=3,13,23,24 detector2_finetune detector2_more2 6 3e-4 16 models/detector2/detector.onnx "$work/det_more2.onnx"
 # Not shipped (models/README.md, "detector/2 with its scale augmentation at the letterbox it runs
 # on"): the fine-tune without the object-cell weight again from its export, with the scale
 # augmentation at 0.9-2.2; better v1 boxes, worse v2 ones. Its margin 0.25 from bash
 # scripts/calibrate_detector2.sh.
-#   detector2_finetune det_scale 3 4e-4 13 "$work/detector2_w0.onnx" "$work/det_scale.onnx" --scale-range 0.9 2.2
+#   det2_data=$work/det3/shards_mix det2_seeds=3,13 detector2_finetune det_scale 3 4e-4 13 "$work/detector2_w0.onnx" "$work/det_scale.onnx" --scale-range 0.9 2.2
 $msos check-models "$work/synth_val" --split val --models models --json "$work/val_metrics.json"
 sha256sum models/*.onnx models/detector2/detector.onnx

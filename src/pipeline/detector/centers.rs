@@ -12,7 +12,9 @@
 //! `models/README.md`). Instances under [`CenterConfig::min_area_px`] image pixels or under
 //! [`CenterConfig::score_threshold`] are dropped *after* the grouping: a weak centre still
 //! keeps its pixels out of its neighbours' masks (grouping with the strong centres alone gave
-//! them the pixels of every object nearby whose centre scored lower).
+//! them the pixels of every object nearby whose centre scored lower). A peak whose own cell's
+//! offset points nearer a stronger centre than itself is not a centre ([`self_voting`]): it is a
+//! second peak on that centre's instance.
 
 use rayon::prelude::*;
 
@@ -76,11 +78,12 @@ impl CenterOutputs<'_> {
     }
 }
 
-/// A centre: its grid cell and heat-map value.
+/// A centre: its canvas position (its cell's centre), grid cell and heat-map value.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Peak {
     x: f32,
     y: f32,
+    cell: usize,
     score: f32,
 }
 
@@ -89,7 +92,7 @@ pub fn detections_from_centers(out: &CenterOutputs, letterbox: &Letterbox, confi
     out.check().map_err(|problem| PipelineError::InvalidInput { model: "detector/2".to_owned(), problem })?;
     let (gw, gh) = (out.grid_w, out.grid_h);
     let plane = gw * gh;
-    let peaks = find_peaks(out.center, gw, gh, letterbox, config);
+    let peaks = self_voting(find_peaks(out.center, gw, gh, letterbox, config), out.offset, plane);
     if peaks.is_empty() {
         return Ok(Vec::new());
     }
@@ -202,13 +205,31 @@ fn find_peaks(center: &[f32], gw: usize, gh: usize, letterbox: &Letterbox, confi
                 }
             }
             if is_max {
-                peaks.push(Peak { x: ((i as f64 + 0.5) * STRIDE as f64) as f32, y: ((j as f64 + 0.5) * STRIDE as f64) as f32, score: v });
+                peaks.push(Peak { x: ((i as f64 + 0.5) * STRIDE as f64) as f32, y: ((j as f64 + 0.5) * STRIDE as f64) as f32, cell: j * gw + i, score: v });
             }
         }
     }
     peaks.sort_by(|a, b| b.score.total_cmp(&a.score));
     peaks.truncate(config.max_instances);
     peaks
+}
+
+/// The centres that vote for themselves, highest first: a peak is kept when its own cell's
+/// offset points nearer to it than to every stronger centre already kept. A peak whose cell the
+/// network itself assigns to a stronger instance is a second peak on that instance (a long
+/// bottle, a large close object), not an object: taking part in the grouping it would cut the
+/// instance's mask in pieces. `peaks` must be sorted by decreasing score.
+fn self_voting(peaks: Vec<Peak>, offset: &[f32], plane: usize) -> Vec<Peak> {
+    let mut kept: Vec<Peak> = Vec::with_capacity(peaks.len());
+    for peak in peaks {
+        let vx = peak.x + offset[peak.cell];
+        let vy = peak.y + offset[plane + peak.cell];
+        let own = (peak.x - vx).powi(2) + (peak.y - vy).powi(2);
+        if kept.iter().all(|k| (k.x - vx).powi(2) + (k.y - vy).powi(2) > own) {
+            kept.push(peak);
+        }
+    }
+    kept
 }
 
 /// Bilinear interpolation of a row-major grid of width `gw`.
@@ -329,6 +350,33 @@ mod tests {
         let out = CenterOutputs { semantic: &[0.0; 7], center: &[0.0; 16], offset: &[0.0; 32], grid_w: 4, grid_h: 4 };
         let err = detections_from_centers(&out, &lb, &CenterConfig::default()).unwrap_err();
         assert!(err.to_string().contains("`semantic` has 7 values"), "{err}");
+    }
+
+    #[test]
+    fn a_second_peak_that_votes_for_a_stronger_centre_is_not_a_centre() {
+        // One bottle, cells 2..10 x 1..7, centre (26, 14); a second heat-map peak on its lower
+        // part whose cell's offset points at the bottle's centre. Grouped as a centre it would
+        // cut the bottle in two; it is dropped, and the bottle's mask is whole.
+        let (gw, gh) = (12, 8);
+        let bottle = Category::Bottle.class_id();
+        let (s, c, o) = outputs(gw, gh, &[(bottle, [26.0, 14.0], block(2, 10, 1, 7))]);
+        let lb = Letterbox::fit_long_side(48, 32, 48, 16);
+        let config = CenterConfig { min_area_px: 1, ..CenterConfig::default() };
+        let alone = CenterOutputs { semantic: &s, center: &c, offset: &o, grid_w: gw, grid_h: gh };
+        let whole = detections_from_centers(&alone, &lb, &config).unwrap();
+        assert_eq!(whole.len(), 1, "{whole:?}");
+        let mut two_peaks = c.clone();
+        two_peaks[5 * gw + 6] = 0.6;
+        let out = CenterOutputs { center: &two_peaks, ..alone };
+        let dets = detections_from_centers(&out, &lb, &config).unwrap();
+        assert_eq!(dets.len(), 1, "{dets:?}");
+        assert!(dets[0].mask == whole[0].mask, "the bottle's mask lost pixels to the second peak");
+        // The same peak voting for itself is a centre of its own (another object).
+        let mut own = o.clone();
+        own[5 * gw + 6] = 0.0;
+        own[gw * gh + 5 * gw + 6] = 0.0;
+        let out = CenterOutputs { offset: &own, ..out };
+        assert_eq!(detections_from_centers(&out, &lb, &config).unwrap().len(), 2);
     }
 
     #[test]

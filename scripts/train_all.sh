@@ -305,15 +305,15 @@ $py scripts/export_onnx.py --checkpoint "$work/m8/runs/msos4/last.pt" --out mode
 # better on the synthetic sets, worse on the real photographs (a roll past the test's bound).
 $py scripts/export_onnx.py --checkpoint "$work/m7/runs/nocs_ft3/last.pt" --out models/nocs.onnx --data-seed 2,4,12,14 --data-frames 8920
 $py scripts/export_onnx.py --checkpoint "$work/runs/detector_ft2/last.pt" --out models/detector.onnx --data-seed $train_seed
-$py scripts/export_onnx.py --checkpoint "$work/runs/detector2_s3/last.pt" --out models/detector2/detector.onnx --data-seed 3,13
+$py scripts/export_onnx.py --checkpoint "$work/runs/detector2_s3/last.pt" --out "$work/detector2_s3.onnx" --data-seed 3,13
 # Its letterbox, threshold and foreground margin, calibrated on frames of seeds 2201/2202
 # (models/README.md, "detector/2's foreground margin" and "detector/2 on a 480-pixel letterbox";
 # the margin tables: bash scripts/calibrate_detector2.sh MODEL MARGIN...).
-detector2_settings models/detector2/detector.onnx "$work/detector2_s3.onnx" 3.5
+detector2_settings "$work/detector2_s3.onnx" "$work/detector2_s3.onnx" 3.5
 # Then 3 epochs from that export without the object-cell weight ("detector/2 fine-tuned without
 # the object-cell weight"), shipped with no margin.
-detector2_finetune detector2_w0 3 4e-4 12 "$work/detector2_s3.onnx" models/detector2/detector.onnx
-detector2_settings models/detector2/detector.onnx "$work/detector2_w0.onnx" 0
+detector2_finetune detector2_w0 3 4e-4 12 "$work/detector2_s3.onnx" "$work/detector2_w0.onnx"
+detector2_settings "$work/detector2_w0.onnx" "$work/detector2_w0.onnx" 0
 # Then 6 more epochs from that export, lr 3e-4 ("detector/2: 6 more epochs"), shipped with the
 # margin its calibration gave (0.25; bash scripts/calibrate_detector2.sh MODEL -0.25 0 0.25 0.5).
 detector2_finetune detector2_long 6 3e-4 14 "$work/detector2_w0.onnx" "$work/detector2_long.onnx"

@@ -185,8 +185,9 @@ fn detect_reports_a_bad_image_and_still_writes_the_others() {
 }
 
 /// The held-out negatives (40 real photographs with none of the six classes, never trained on):
-/// the shipped detector/2 model finds 1 in them (models/README.md); this holds it to issue 11's target, at most 0.1 per photo, so that a model
-/// that starts hallucinating fails. (The detector/1 model finds 300, 7.5 per photo.)
+/// the shipped detector/2 model finds 1 in them (models/README.md); this holds it to issue 11's
+/// target, at most 0.1 per photo, so that a model that starts hallucinating fails. (The
+/// detector/1 model finds 300, 7.5 per photo.)
 #[test]
 fn detector2_stays_quiet_on_real_photos_without_the_classes() {
     let detector = DetectorModel::load(runtime(), &detector2_dir().join("detector.onnx")).unwrap();

@@ -87,6 +87,13 @@ struct Peak {
     score: f32,
 }
 
+impl Peak {
+    /// Squared distance, canvas pixels², from the centre to where an offset points.
+    fn squared_distance(&self, x: f32, y: f32) -> f32 {
+        (self.x - x).powi(2) + (self.y - y).powi(2)
+    }
+}
+
 /// Turns one image's detector/2 outputs into detections on the letterboxed image.
 pub fn detections_from_centers(out: &CenterOutputs, letterbox: &Letterbox, config: &CenterConfig) -> Result<Vec<Detection>, PipelineError> {
     out.check().map_err(|problem| PipelineError::InvalidInput { model: "detector/2".to_owned(), problem })?;
@@ -137,7 +144,7 @@ pub fn detections_from_centers(out: &CenterOutputs, letterbox: &Letterbox, confi
             let vy = canvas_y as f32 + bilinear(&out.offset[plane..], gw, tx, &ty);
             let mut best = (f32::INFINITY, NONE);
             for (i, p) in peaks.iter().enumerate() {
-                let d = (p.x - vx).powi(2) + (p.y - vy).powi(2);
+                let d = p.squared_distance(vx, vy);
                 if d < best.0 {
                     best = (d, i as u16);
                 }
@@ -224,8 +231,8 @@ fn self_voting(peaks: Vec<Peak>, offset: &[f32], plane: usize) -> Vec<Peak> {
     for peak in peaks {
         let vx = peak.x + offset[peak.cell];
         let vy = peak.y + offset[plane + peak.cell];
-        let own = (peak.x - vx).powi(2) + (peak.y - vy).powi(2);
-        if kept.iter().all(|k| (k.x - vx).powi(2) + (k.y - vy).powi(2) > own) {
+        let own = peak.squared_distance(vx, vy);
+        if kept.iter().all(|k| k.squared_distance(vx, vy) > own) {
             kept.push(peak);
         }
     }

@@ -29,11 +29,11 @@ mkdir -p "$work" "$out"
 # and reads its floors from the regression_*.json written below).
 [[ -f $work/regression/synth.json ]] || $msos synth --out "$work/regression" --split val --scenes 5 --frames-per-scene 4 --seed 7003 --intrinsics real --style v1
 
-# The detector/2 model (models/detector2/) with the other shipped models, for its row.
-det2_models=$work/models_detector2
-mkdir -p "$det2_models"
-cp models/msos.onnx models/nocs.onnx models/refine.onnx "$det2_models/"
-cp models/detector2/detector.onnx "$det2_models/detector.onnx"
+# The first detector, detector/1 (models/detector1/), with the other shipped models, for its row.
+det1_models=$work/models_detector1
+mkdir -p "$det1_models"
+cp models/msos.onnx models/nocs.onnx models/refine.onnx "$det1_models/"
+cp models/detector1/detector.onnx "$det1_models/detector.onnx"
 
 run() { # run NAME SET BATCH_ARGS...   (ONLY="name ..." reruns just those)
   local name=$1 set=$2
@@ -60,7 +60,7 @@ for set in v1 v2; do
   run "${set}_oracle" $set --detections gt --nocs gt --depth observed
   run "${set}_rgb_gt" $set --detections gt
   run "${set}_rgb_detector" $set --detections model
-  run "${set}_rgb_detector2" $set --detections model --models "$det2_models"
+  run "${set}_rgb_detector1" $set --detections model --models "$det1_models"
   run "${set}_rgbod_gt" $set --detections gt --rgb-od
   run "${set}_rgb_gt_no_refine" $set --detections gt --no-refine
   run "${set}_rgb_gt_mirror_tta" $set --detections gt --mirror-tta
@@ -70,8 +70,8 @@ if [[ -z ${ONLY:-} ]]; then
   $msos check-models "$work/v1_camera" --split val --models models --json "$out/check_models_v1_camera.json" \
     --positives tests/data/photos/positives/annotations.json >/dev/null
   $msos check-models "$work/v1_camera" --split val --models models --mirror-tta --json "$out/check_models_v1_camera_mirror_tta.json" >/dev/null
-  for d in default detector2; do
-    models=models; [[ $d == detector2 ]] && models=$det2_models
+  for d in default detector1; do
+    models=models; [[ $d == detector1 ]] && models=$det1_models
     $msos check-models "$work/v2" --split val --models "$models" --detector-only --json "$out/check_detector_${d}_v2.json" \
       --negatives tests/data/photos/negatives --positives tests/data/photos/positives/annotations.json >/dev/null
   done
@@ -81,8 +81,8 @@ python3 - "$out" <<'EOF'
 import json, pathlib, sys
 out = pathlib.Path(sys.argv[1])
 cols = ["3D25", "3D50", "3D75", "5deg5cm", "10deg5cm", "10deg10cm", "10deg", "10cm"]
-rows = [("oracle (checks the plumbing)", "oracle"), ("RGB, GT masks", "rgb_gt"), ("RGB, default detector (detector/1)", "rgb_detector"),
-        ("RGB, detector/2 (models/detector2/)", "rgb_detector2"),
+rows = [("oracle (checks the plumbing)", "oracle"), ("RGB, GT masks", "rgb_gt"), ("RGB, default detector (detector/2)", "rgb_detector"),
+        ("RGB, detector/1 (models/detector1/)", "rgb_detector1"),
         ("RGB-OD, GT masks", "rgbod_gt"), ("RGB, GT masks, no mesh refinement", "rgb_gt_no_refine"),
         ("RGB, GT masks, mirror test-time augmentation", "rgb_gt_mirror_tta"),
         ("RGB-OD, GT masks, mirror test-time augmentation", "rgbod_gt_mirror_tta")]
@@ -95,19 +95,19 @@ for s in ["v1", "v2"]:
         args = d["args"].replace(str(out.parent.parent / "work"), "work")
         print(f"| {label} | `{args}` | " + " | ".join(f"{d['mean_ap_percent'][c]:.1f}" for c in cols) + " |")
     gt = json.load(open(out / f"{s}_rgb_gt.json"))["mean_ap_percent"]
-    for name, label in [("rgb_detector", "Default detector"), ("rgb_detector2", "detector/2")]:
+    for name, label in [("rgb_detector", "Default detector (detector/2)"), ("rgb_detector1", "detector/1")]:
         det = json.load(open(out / f"{s}_{name}.json"))["mean_ap_percent"]
         print(f"\n{label} / GT masks: " + ", ".join(f"{c} {100 * det[c] / gt[c]:.0f} %" for c in ["3D25", "3D50", "10deg10cm"] if gt[c] > 0))
 
 # models/README.md, "Which detector is the default": both detectors on both sets.
-checks = {d: json.load(open(out / f"check_detector_{d}_v2.json")) for d in ["default", "detector2"]}
+checks = {d: json.load(open(out / f"check_detector_{d}_v2.json")) for d in ["default", "detector1"]}
 camera = json.load(open(out / "check_models_v1_camera.json"))
 print("\n| set | detector | 3D25 | 3D50 | 10°10cm | mask recall / precision at IoU 0.5 | detections per real negative photo |")
 print("|---|---|---|---|---|---|---|")
 for s, set_label in [("v1", "v1"), ("v2", "v2 with photos")]:
     first = json.load(open(out / f"{s}_rgb_gt.json"))
     size = f" ({first['num_images']} frames, {sum(first['num_gt_per_class'].values())} objects)"
-    for name, d, label in [("rgb_detector", "default", "detector/1"), ("rgb_detector2", "detector2", "detector/2")]:
+    for name, d, label in [("rgb_detector", "default", "detector/2 (default)"), ("rgb_detector1", "detector1", "detector/1")]:
         m = json.load(open(out / f"{s}_{name}.json"))["mean_ap_percent"]
         r = checks[d]["real_photos"]
         if s == "v2":
@@ -117,7 +117,7 @@ for s, set_label in [("v1", "v1"), ("v2", "v2 with photos")]:
         else:
             masks = "—"
         negatives = f"{r['negative_detections_per_photo']:.3g} ({r['negative_detections']} in {r['negative_photos']} photos)"
-        row_set = set_label + size if label == "detector/1" else set_label
+        row_set = set_label + size if d == "default" else set_label
         print(f"| {row_set} | {label} | {m['3D25']:.1f} | {m['3D50']:.1f} | {m['10deg10cm']:.1f} | {masks} | {negatives} |")
 c = json.load(open(out / "check_models_v1_camera.json"))
 spread = lambda s: f"median **{s['median']:.3f}**, p90 {s['p90']:.3f}"
@@ -153,9 +153,9 @@ for run, label in labels.items():
     cell = lambda c: f"{m[c]:.1f} (floor {m[c] - max(2, 0.1 * m[c]):.1f})" if c in checked[run] else f"{m[c]:.1f}"
     print(f"| {label} | " + " | ".join(cell(c) for c in rcols) + " |")
 
-bins = [b for b in checks["detector2"]["detector_calibration"] if b["detections"] > 0]
+bins = [b for b in checks["default"]["detector_calibration"] if b["detections"] > 0]
 print("\ndetector/2's precision per score bin on the v2 set: " + ", ".join(f"{b['precision_at_iou50']:.2f} at {b['score_from']:g}–{b['score_to']:g}" for b in bins))
-for d in ["default", "detector2"]:
+for d in ["default", "detector1"]:
     c = json.load(open(out / f"check_detector_{d}_v2.json"))
     r = c["real_photos"]
     print(f"\ncheck-models --detector-only, {d} (v2 set): recall {c['detector_recall_at_iou50']:.3f}, precision {c['detector_precision_at_iou50']:.3f}, "

@@ -8,14 +8,14 @@
 # figures the margin is reported with.
 #
 #   bash scripts/calibrate_detector2.sh [MODEL] [MARGIN...]
-#       (default: models/detector2/detector.onnx, margins 0 1 2 2.5 3 3.5 4)
+#       (default: models/detector.onnx, margins 0 1 2 2.5 3 3.5 4)
 #   WORK=work/calibration   where the sets and runs go
 #   NETWORKS=models         the folder of the msos, nocs and refine models to run the pipeline with
 #
 # Needs the release binary, the photo bank (work/photos) and the venv's onnx. ~1 min a margin.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-model=${1:-models/detector2/detector.onnx}
+model=${1:-models/detector.onnx}
 shift || true
 margins=("$@")
 (( ${#margins[@]} )) || margins=(0 1 2 2.5 3 3.5 4)

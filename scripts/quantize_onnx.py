@@ -7,7 +7,10 @@ networks' own inputs as `msos crops` cuts them.
 The calibration inputs are the rows of `msos crops` shards, cut by the crop code inference uses
 (no second preprocessing here): `crops_*` for msos/1, msos/2 and nocs/1 (the shards' crop size
 must be the model's), `crops_*` with `refine_*` for refine/1 (crop, coarse mesh, neighbour list,
-projection), `detector_*` (`msos crops --no-instances`) for detector/1. `--samples` rows are drawn
+projection), `detector_*` (`msos crops --no-instances --detector v1`) for detector/1, `detector2_*`
+(`msos crops --no-instances --detector v2 --detector-size WxH`, the canvas inference letterboxes
+into: 480x368 for a 640x480 image and the shipped model) for detector/2, normalised with the
+shards' own `rgb_mean` / `rgb_std` as the training data reader does. `--samples` rows are drawn
 with `--seed` from all shards of all folders; `--check` further rows, disjoint from them, compare
 the int8 model with the float one, and the figures are printed and stored in the metadata.
 
@@ -61,7 +64,7 @@ def shard_rows(folders: list[pathlib.Path], prefix: str) -> list[tuple[pathlib.P
             raise SystemExit(f"{folder}: no {prefix}_*.safetensors (make them with `msos crops`)")
         for f in files:
             with safe_open(str(f), "np") as handle:
-                key = "input" if prefix == "crops" else "image" if prefix == "detector" else "projection"
+                key = "input" if prefix == "crops" else "image" if prefix.startswith("detector") else "projection"
                 n = handle.get_slice(key).get_shape()[0]
             rows += [(f, i) for i in range(n)]
     return rows
@@ -84,9 +87,9 @@ class Feeds:
 
     def __init__(self, contract: str, props: dict[str, str], folders: list[pathlib.Path]):
         self.kind = contract.split("/")[0]
-        if self.kind not in ("msos", "nocs", "refine", "detector") or contract == "detector/2":
+        if self.kind not in ("msos", "nocs", "refine", "detector"):
             raise SystemExit(f"quantize_onnx: no calibration inputs for contract {contract}")
-        self.prefix = "detector" if self.kind == "detector" else "crops"
+        self.prefix = {"detector/1": "detector", "detector/2": "detector2"}.get(contract, "crops")
         self.rows = shard_rows(folders, "refine" if self.kind == "refine" else self.prefix)
         if self.kind != "detector":
             size = int(props["msos.crop_size"])
@@ -96,7 +99,17 @@ class Feeds:
                 got = handle.get_slice("input").get_shape()[-1]
             if got != size:
                 raise SystemExit(f"the shards hold {got} px crops, the model takes {size} px (`msos crops --size {size}`)")
-        self.sources = sorted({str(json.loads((f / "meta.json").read_text()).get("data_seed")) for f in folders})
+        metas = [json.loads((f / "meta.json").read_text()) for f in folders]
+        self.sources = sorted({str(m.get("data_seed")) for m in metas})
+        if self.prefix == "detector2":
+            # u8 NHWC canvases; the float input is (x / 255 - mean) / std per channel, NCHW
+            # (scripts/detector2_data.py, the training reader, does the same with these values).
+            norms = {(tuple(m["rgb_mean"]), tuple(m["rgb_std"])) for m in metas}
+            if len(norms) != 1:
+                raise SystemExit("the calibration folders' shards were normalised differently (rgb_mean / rgb_std)")
+            mean, std = norms.pop()
+            self.mean = np.array(mean, dtype=np.float32).reshape(1, 3, 1, 1)
+            self.std = np.array(std, dtype=np.float32).reshape(1, 3, 1, 1)
 
     def batches(self, picked: list[tuple[pathlib.Path, int]]):
         """Feeds of CALIBRATION_BATCH rows each (one mesh per feed for refine/1)."""
@@ -111,7 +124,10 @@ class Feeds:
             for shard, i in part:
                 with safe_open(str(shard), "np") as handle:
                     rows.append(handle.get_slice(key)[i:i + 1])
-            yield {name: np.concatenate(rows).astype(np.float32)}
+            batch = np.concatenate(rows).astype(np.float32)
+            if self.prefix == "detector2":
+                batch = (batch.transpose(0, 3, 1, 2) / 255.0 - self.mean) / self.std
+            yield {name: batch.astype(np.float32)}
 
     @staticmethod
     def refine_feed(refine_shard: pathlib.Path, i: int) -> dict[str, np.ndarray]:

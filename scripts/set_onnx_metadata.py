@@ -2,7 +2,7 @@
 and its weights are copied unchanged. For values calibrated after the export, such as detector/2's
 `msos.foreground_margin` (scripts/calibrate_detector2.sh):
 
-    .venv/bin/python scripts/set_onnx_metadata.py models/detector2/detector.onnx OUT.onnx msos.foreground_margin=3.0
+    .venv/bin/python scripts/set_onnx_metadata.py models/detector.onnx OUT.onnx msos.foreground_margin=3.0
 """
 from __future__ import annotations
 

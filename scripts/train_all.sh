@@ -102,7 +102,7 @@ $py scripts/train.py --model detector --data "$work/crops" --out "$work/runs/det
 $py scripts/train.py --model detector --data "$work/crops" --out "$work/runs/detector_ft2" --epochs 12 --batch 8 --threads 2 \
   --lr 5e-4 --init "$work/runs/detector_ft/last.pt"
 
-# The detector/2 model (models/detector2/): both looks, synth v2 with real photographs as
+# The detector/2 model (models/detector.onnx, the default): both looks, synth v2 with real photographs as
 # textures and per-frame focal lengths (seed 13) and v1 (seed 3), plus the photo bank's
 # photographs as pure negatives (none shows the six classes). Three stages, each run after
 # reading the previous one's figures (models/README.md): 8 epochs at lr 2e-3, then 4 from those
@@ -278,7 +278,7 @@ $py scripts/export_onnx.py --checkpoint "$work/m8/runs/msos4/last.pt" --out mode
 # cut with detector/2's masks (480 px, margin 2.5, threshold 0.3), the perturbed-mask checkpoint
 # (b) 1 epoch on them and the seven GT-mask sets; the NOCS network the same way at 96 px.
 #   det=$work/m10/det2_480_m2.5.onnx
-#   $py scripts/set_onnx_metadata.py models/detector2/detector.onnx $det msos.image_long_side=480 \
+#   $py scripts/set_onnx_metadata.py models/detector.onnx $det msos.image_long_side=480 \
 #     msos.score_threshold=0.3 msos.foreground_margin=2.5
 #   for pair in synth_train2:v1s2 r2/v1:v1s4 t12/v2:v2s12 r2/v2:v2s14; do
 #     IFS=: read -r set tag <<< "$pair"
@@ -304,7 +304,8 @@ $py scripts/export_onnx.py --checkpoint "$work/m8/runs/msos4/last.pt" --out mode
 # the seven sets of the msos model cut at 96 px (--input-f16 --no-refine-shards), lr 3e-4, seed 4;
 # better on the synthetic sets, worse on the real photographs (a roll past the test's bound).
 $py scripts/export_onnx.py --checkpoint "$work/m7/runs/nocs_ft3/last.pt" --out models/nocs.onnx --data-seed 2,4,12,14 --data-frames 8920
-$py scripts/export_onnx.py --checkpoint "$work/runs/detector_ft2/last.pt" --out models/detector.onnx --data-seed $train_seed
+# detector/1, the first detector (the default until 2026-12-24; models/detector1/ since).
+$py scripts/export_onnx.py --checkpoint "$work/runs/detector_ft2/last.pt" --out models/detector1/detector.onnx --data-seed $train_seed
 $py scripts/export_onnx.py --checkpoint "$work/runs/detector2_s3/last.pt" --out "$work/detector2_s3.onnx" --data-seed 3,13
 # Its letterbox, threshold and foreground margin, calibrated on frames of seeds 2201/2202
 # (models/README.md, "detector/2's foreground margin" and "detector/2 on a 480-pixel letterbox";
@@ -326,18 +327,19 @@ $msos synth --out "$work/det3/v2s23" --split train --scenes 900 --frames-per-sce
 $msos crops "$work/det3/v2s23" --split train --out "$work/det3/shards_v2s23" --no-instances
 mix_sets detector2 "$work/det3/shards_mix3" "$work/det3/shards_v1:v1" "$work/det3/shards_v2:v2" "$work/det3/shards_v2s23:v2s23"
 det2_data=$work/det3/shards_mix3 det2_seeds=3,13,23
-detector2_finetune detector2_more 6 3e-4 15 "$work/detector2_long.onnx" models/detector2/detector.onnx
-detector2_settings models/detector2/detector.onnx models/detector2/detector.onnx 0.25
+# The shipped default detector (models/detector.onnx; "Which detector is the default").
+detector2_finetune detector2_more 6 3e-4 15 "$work/detector2_long.onnx" models/detector.onnx
+detector2_settings models/detector.onnx models/detector.onnx 0.25
 # Not shipped (models/README.md, "A fourth v2 set"): that export 6 more epochs with a fourth v2 set
 # (seed 24) in the mix, seed 16; better v2 masks, worse boxes and rotations on both sets:
 #   $msos synth --out "$work/det3/v2s24" --split train --scenes 900 --frames-per-scene 4 --seed 24 --photos "$work/photos" --focal-px 400:1600
 #   $msos crops "$work/det3/v2s24" --split train --out "$work/det3/shards_v2s24" --no-instances
 #   mix_sets detector2 "$work/det3/shards_mix4" "$work/det3/shards_v1:v1" "$work/det3/shards_v2:v2" "$work/det3/shards_v2s23:v2s23" "$work/det3/shards_v2s24:v2s24"
-#   det2_data=$work/det3/shards_mix4 det2_seeds=3,13,23,24 detector2_finetune detector2_more2 6 3e-4 16 models/detector2/detector.onnx "$work/det_more2.onnx"
+#   det2_data=$work/det3/shards_mix4 det2_seeds=3,13,23,24 detector2_finetune detector2_more2 6 3e-4 16 models/detector.onnx "$work/det_more2.onnx"
 # Not shipped (models/README.md, "detector/2 with its scale augmentation at the letterbox it runs
 # on"): the fine-tune without the object-cell weight again from its export, with the scale
 # augmentation at 0.9-2.2; better v1 boxes, worse v2 ones. Its margin 0.25 from bash
 # scripts/calibrate_detector2.sh.
 #   det2_data=$work/det3/shards_mix det2_seeds=3,13 detector2_finetune det_scale 3 4e-4 13 "$work/detector2_w0.onnx" "$work/det_scale.onnx" --scale-range 0.9 2.2
 $msos check-models "$work/synth_val" --split val --models models --json "$work/val_metrics.json"
-sha256sum models/*.onnx models/detector2/detector.onnx
+sha256sum models/*.onnx models/detector1/detector.onnx models/int8/*.onnx

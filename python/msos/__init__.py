@@ -205,7 +205,7 @@ class Predictor:
             missing; msos never falls back to the CPU silently.
         refine: run the graph-conv refinement of the meshes (``refine.onnx``), as the CLI does.
         detector: a detector file instead of the folder's ``detector.onnx`` (e.g.
-            ``models/detector2/detector.onnx`` for photographs).
+            ``models/detector1/detector.onnx``, the first detector).
         ort_lib: the ONNX Runtime library file or folder (default: the installed
             ``onnxruntime`` package's, or ``ORT_DYLIB_PATH``).
         threads: ONNX Runtime's intra-op threads (default: every core). The runtime is

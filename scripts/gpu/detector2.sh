@@ -9,7 +9,7 @@
 #   OUT=/tmp/gpu_try SCENES=4 MINUTES=0.2 DEVICE=cpu bash scripts/gpu/detector2.sh
 # There (the device tool; carry the release binary and the photo bank):
 #   run: OUT=$OUT bash scripts/gpu/detector2.sh      carry: target/release/msos, work/photos
-# INIT= a checkpoint or the shipped export (INIT=models/detector2/detector.onnx: train.py imports it,
+# INIT= a checkpoint or the shipped export (INIT=models/detector.onnx: train.py imports it,
 # checked against ONNX Runtime) fine-tunes instead of starting from scratch.
 # Back here: export (if it was not done there) and measure:
 #   .venv/bin/python scripts/export_onnx.py --checkpoint OUT/last.pt --out models/detector.onnx --data-seed 11

@@ -141,7 +141,8 @@ pub struct BatchArgs {
     #[arg(long, value_name = "DIR")]
     pub models: Option<PathBuf>,
     /// With --detections model: the detector to use instead of the models folder's
-    /// detector.onnx (e.g. models/detector2/detector.onnx; recorded in batch.json).
+    /// detector.onnx (e.g. models/detector1/detector.onnx, the first detector; recorded in
+    /// batch.json).
     #[arg(long, value_name = "FILE")]
     pub detector: Option<PathBuf>,
     /// ONNX Runtime library file or folder (default: ORT_DYLIB_PATH, the project's .ort/,

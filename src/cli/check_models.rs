@@ -50,7 +50,7 @@ pub struct CheckModelsArgs {
     #[arg(long, value_name = "DIR")]
     pub models: Option<PathBuf>,
     /// The detector to check instead of the models folder's detector.onnx (e.g.
-    /// models/detector2/detector.onnx).
+    /// models/detector1/detector.onnx, the first detector).
     #[arg(long, value_name = "FILE")]
     pub detector: Option<PathBuf>,
     /// ONNX Runtime library file or folder.

@@ -50,7 +50,7 @@ use crate::pipeline::training::SampleConfig;
 ///   msos crops data/synth --split train --out data/crops --size 96
 ///   msos crops data/synth --split train --out data/detector --no-instances
 ///   msos crops data/synth --split train --out data/refine --detector none --coarse-from models/msos.onnx
-///   msos crops data/synth --split train --out data/det_crops --detector none --masks-from models/detector2/detector.onnx
+///   msos crops data/synth --split train --out data/det_crops --detector none --masks-from models/detector.onnx
 ///   msos crops nocs/data --layout camera25 --split train --out data/camera_crops
 #[derive(Debug, clap::Args)]
 #[command(verbatim_doc_comment)]

@@ -16,9 +16,9 @@ use crate::pipeline::runtime::{Device, Runtime, RuntimeConfig};
 /// Find the bottles, bowls, cameras, cans, laptops and mugs in images (COCO results)
 ///
 /// Runs the detector (detector.onnx of --models) on each IMAGE (PNG or JPEG, any size) and
-/// writes every detection to one COCO results file, the format Detectron2 writes. A detector/2
-/// model (models/detector2/) letterboxes the image (never stretched); the default detector/1
-/// model resizes it to its 320x240 working size.
+/// writes every detection to one COCO results file, the format Detectron2 writes. The default
+/// detector/2 model letterboxes the image (never stretched); the first detector, detector/1
+/// (models/detector1/), resizes it to its 320x240 working size.
 ///
 ///   [{"image_id": "photo.jpg", "category_id": 6, "bbox": [x, y, w, h], "score": 0.87,
 ///     "segmentation": {"size": [h, w], "counts": "<compressed RLE>"}, "area": 5210}]
@@ -42,7 +42,7 @@ use crate::pipeline::runtime::{Device, Runtime, RuntimeConfig};
 ///
 /// Examples:
 ///   msos detect photo.jpg --out detections.json
-///   msos detect photo.jpg --out detections.json --models models/detector2
+///   msos detect photo.jpg --out detections.json --models models/detector1
 ///   msos detect shelf/*.jpg --out shelf.json --category-ids coco --score-threshold 0.5
 ///   msos predict photo.jpg --intrinsics K.json --detections detections.json
 #[derive(Debug, clap::Args)]

@@ -90,7 +90,7 @@ use crate::pipeline::runtime::{Device, RuntimeConfig};
 ///   A COCO file with several images: --image-id picks one; else the image whose file name
 ///   (images[].file_name, an entry's file_name, or a string image_id) is IMAGE's name or
 ///   stem; else it is an error that lists the ids. Details: src/io/detections.rs.
-/// Without --detections the shipped detector (detector.onnx) finds the objects.
+/// Without --detections the shipped detector (detector.onnx, detector/2) finds the objects.
 ///
 /// Sparse depth (--sparse-depth FILE), at most one point per object, either
 ///   JSON points: {"points": [{"u": 312, "v": 355, "depth_m": 1.31}]}
@@ -145,9 +145,10 @@ pub struct PredictArgs {
     /// the shipped models/).
     #[arg(long, value_name = "DIR")]
     pub models: Option<PathBuf>,
-    /// The detector to use instead of the models folder's detector.onnx. For photographs try
-    /// models/detector2/detector.onnx (detector/2: far fewer objects where there are none,
-    /// lower benchmark AP; models/README.md compares them).
+    /// The detector to use instead of the models folder's detector.onnx (detector/2): e.g.
+    /// models/detector1/detector.onnx, the first detector (better boxes and rotations on the
+    /// procedural v1 look, but 7.5 objects per real photo that holds none; models/README.md
+    /// compares them).
     #[arg(long, value_name = "FILE", conflicts_with = "detections")]
     pub detector: Option<PathBuf>,
     /// Detections: msos JSON, COCO results or a COCO annotation file (formats above);

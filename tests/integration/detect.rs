@@ -41,20 +41,20 @@ fn images() -> Vec<PathBuf> {
     images
 }
 
-/// The detector/2 model trained this far (`models/detector2/`; not yet the default, see
-/// models/README.md).
-fn detector2_dir() -> PathBuf {
-    shipped_models_dir().join("detector2")
+/// The first detector, detector/1 (`models/detector1/`), shipped beside the default detector/2
+/// (models/README.md, "Which detector is the default").
+fn detector1_dir() -> PathBuf {
+    shipped_models_dir().join("detector1")
 }
 
 #[test]
 fn detect_writes_coco_results_that_msos_and_pycocotools_read_back_identically() {
-    detect_round_trip(&shipped_models_dir(), "detector/1");
+    detect_round_trip(&shipped_models_dir(), "detector/2");
 }
 
 #[test]
-fn detect_with_the_detector2_model_reads_back_identically() {
-    detect_round_trip(&detector2_dir(), "detector/2");
+fn detect_with_the_detector1_model_reads_back_identically() {
+    detect_round_trip(&detector1_dir(), "detector/1");
 }
 
 fn detect_round_trip(models: &std::path::Path, contract: &str) {
@@ -185,12 +185,13 @@ fn detect_reports_a_bad_image_and_still_writes_the_others() {
 }
 
 /// The held-out negatives (40 real photographs with none of the six classes, never trained on):
-/// the shipped detector/2 model finds 1 in them (models/README.md); this holds it to issue 11's
-/// target, at most 0.1 per photo, so that a model that starts hallucinating fails. (The
-/// detector/1 model finds 300, 7.5 per photo.)
+/// the default detector (detector/2) finds 1 in them (models/README.md); this holds it to issue
+/// 11's target, at most 0.1 per photo at its default threshold, so that a model that starts
+/// hallucinating fails. (The detector/1 model finds 300, 7.5 per photo.)
 #[test]
-fn detector2_stays_quiet_on_real_photos_without_the_classes() {
-    let detector = DetectorModel::load(runtime(), &detector2_dir().join("detector.onnx")).unwrap();
+fn the_default_detector_stays_quiet_on_real_photos_without_the_classes() {
+    let detector = DetectorModel::load(runtime(), &shipped_models_dir().join("detector.onnx")).unwrap();
+    assert!(matches!(detector.kind(), msos::pipeline::models::detector::DetectorKind::Centers { .. }), "the default detector is detector/2");
     let dir = data_path(&["photos", "negatives"]);
     let mut photos: Vec<PathBuf> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()).collect();
     photos.sort();
@@ -260,7 +261,7 @@ fn detector2_shards_hold_the_inference_letterbox_of_each_frame() {
 #[test]
 fn predict_and_batch_take_another_detector_file() {
     let dir = tempfile::tempdir().unwrap();
-    let detector = detector2_dir().join("detector.onnx");
+    let detector = detector1_dir().join("detector.onnx");
     let predict = |extra: &[&std::ffi::OsStr]| {
         msos_bin()
             .arg("predict")
@@ -278,7 +279,7 @@ fn predict_and_batch_take_another_detector_file() {
     assert!(run.status.code().is_some_and(|c| c == 0 || c == 3), "{}", text(&run));
     let record: msos::io::prediction::PredictionFile = serde_json::from_slice(&std::fs::read(dir.path().join("out/color.json")).unwrap()).unwrap();
     assert_eq!(record.detections, format!("detector:{}", detector.display()));
-    assert!(!record.objects.is_empty(), "detector/2 finds the example's objects");
+    assert!(!record.objects.is_empty(), "detector/1 finds the example's objects");
     let both = predict(&["--detector".as_ref(), detector.as_os_str(), "--detections".as_ref(), crate::common::example_path("detections.json").as_os_str()]);
     assert_eq!(both.status.code(), Some(2), "{}", text(&both));
     assert!(text(&both).contains("--detector"), "{}", text(&both));

@@ -128,7 +128,7 @@ fn doctor_marks_the_int8_copies() {
     let out = msos_bin().args(["doctor", "--models"]).arg(models.join("int8")).output().unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
-    for line in ["msos.onnx: msos/3: contract OK (int8 copy)", "nocs.onnx: nocs/1: contract OK (int8 copy)", "detector.onnx: detector/1: contract OK (int8 copy)"] {
+    for line in ["msos.onnx: msos/3: contract OK (int8 copy)", "nocs.onnx: nocs/1: contract OK (int8 copy)", "detector.onnx: detector/2: contract OK (int8 copy)"] {
         assert!(stdout.contains(line), "{line}\n{stdout}");
     }
     // The refinement is the float file itself.

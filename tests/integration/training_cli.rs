@@ -229,7 +229,7 @@ fn mask_noise_crops_follow_the_perturbed_masks() {
     }
 }
 
-/// `--masks-from` with the shipped detector/2 model: each row is cut around the mask of the
+/// `--masks-from` with the shipped (detector/2) model: each row is cut around the mask of the
 /// detection the detector pairs with the instance (mask IoU ≥ 0.5, one to one), or around the
 /// GT mask when it has none; the targets follow that window, and meta.json counts the rows.
 #[test]
@@ -239,7 +239,7 @@ fn crops_from_detected_masks_follow_the_detector() {
     use msos::pipeline::training::detected_masks::matched_masks;
     let dir = tempfile::tempdir().unwrap();
     let root = synth_set(dir.path(), 8);
-    let detector_path = shipped_models_dir().join("detector2").join("detector.onnx");
+    let detector_path = shipped_models_dir().join("detector.onnx");
     let out = dir.path().join("detected");
     let run = crops(&root, &out, &["--size", "32", "--voxels", "8", "--detector", "none", "--no-refine-shards", "--masks-from", detector_path.to_str().unwrap()]);
     assert_eq!(run.status.code(), Some(0), "{}", text(&run));

@@ -105,7 +105,7 @@ pub enum DetectorChoice<'a> {
     None,
     /// The models folder's `detector.onnx`.
     Folder,
-    /// This file (e.g. `models/detector2/detector.onnx`), whichever models folder the networks
+    /// This file (e.g. `models/detector1/detector.onnx`), whichever models folder the networks
     /// come from.
     File(&'a Path),
 }

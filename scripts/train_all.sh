@@ -238,8 +238,10 @@ mix_sets crops "$work/m8/mix" "$work/m6/crops_v1s4:s4v1" "$work/m6/crops_v2s14:s
   "$work/m6/crops_v2s12:s12v2" "$work/m8/crops_v1s5:s5v1" "$work/m8/crops_v2s15:s15v2" "$work/m8/crops_v2s16:s16v2"
 $py scripts/train.py --model msos2 --data "$work/m8/mix" --out "$work/m8/runs/msos4" --epochs 3 --lr 1.5e-4 --threads 2 --seed 3 \
   --init "$work/m7/runs/msos3b/last.pt" --nocs-weight 0 --flip-augment 0.5
-$py scripts/export_onnx.py --checkpoint "$work/m8/runs/msos4/last.pt" --out models/msos.onnx --data-seed 2,4,5,12,14,15,16 \
+$py scripts/export_onnx.py --checkpoint "$work/m8/runs/msos4/last.pt" --out "$work/m8/msos.onnx" --data-seed 2,4,5,12,14,15,16 \
   --data-frames 20120
+# (That export was the shipped msos.onnx until the fine-tune on detector/2's masks, after the
+# detector/2 stages below.)
 
 
 # Not shipped (models/README.md, "MSOS: 27,320 training frames, and a weight average"): two more
@@ -330,6 +332,15 @@ det2_data=$work/det3/shards_mix3 det2_seeds=3,13,23
 # The shipped default detector (models/detector.onnx; "Which detector is the default").
 detector2_finetune detector2_more 6 3e-4 15 "$work/detector2_long.onnx" models/detector.onnx
 detector2_settings models/detector.onnx models/detector.onnx 0.25
+# Its int8 copy (models/README.md, "Int8 copies"), calibrated on the canvases inference
+# letterboxes a 640x480 image into, from two small sets of training seeds.
+$msos synth --out "$work/m14/v2s14" --split train --scenes 64 --frames-per-scene 2 --seed 14 --intrinsics real --photos "$work/photos"
+$msos synth --out "$work/m14/v1s4" --split train --scenes 64 --frames-per-scene 2 --seed 4 --intrinsics real --style v1
+for set in v1s4 v2s14; do
+  $msos crops "$work/m14/$set" --split train --out "$work/m14/det480_$set" --detector v2 --detector-size 480x368 --no-instances
+done
+$py scripts/quantize_onnx.py --model models/detector.onnx --out models/int8/detector.onnx \
+  --calibration "$work/m14/det480_v1s4" "$work/m14/det480_v2s14" --samples 192 --check 64
 # Not shipped (models/README.md, "A fourth v2 set"): that export 6 more epochs with a fourth v2 set
 # (seed 24) in the mix, seed 16; better v2 masks, worse boxes and rotations on both sets:
 #   $msos synth --out "$work/det3/v2s24" --split train --scenes 900 --frames-per-scene 4 --seed 24 --photos "$work/photos" --focal-px 400:1600
@@ -341,5 +352,25 @@ detector2_settings models/detector.onnx models/detector.onnx 0.25
 # augmentation at 0.9-2.2; better v1 boxes, worse v2 ones. Its margin 0.25 from bash
 # scripts/calibrate_detector2.sh.
 #   det2_data=$work/det3/shards_mix det2_seeds=3,13 detector2_finetune det_scale 3 4e-4 13 "$work/detector2_w0.onnx" "$work/det_scale.onnx" --scale-range 0.9 2.2
+# The shipped msos model (2026-12-24, seventh session; models/README.md, "MSOS trained on the
+# default detector's masks"): the four older sets cut again around the masks the shipped detector/2
+# finds, then the msos4 checkpoint 1 epoch on those and the seven GT-mask sets, lr 1e-4, seed 19;
+# ~70 crops/s, 25 min. The int8 copy remade from it (models/README.md, "Int8 copies").
+for pair in synth_train2:v1s2 r2/v1:v1s4 t12/v2:v2s12 r2/v2:v2s14; do
+  IFS=: read -r set tag <<< "$pair"
+  $msos crops "$work/$set" --split train --out "$work/m14/dcrops_$tag" --size 128 --detector none --voxel-frame ray \
+    --input-f16 --no-refine-shards --masks-from models/detector.onnx
+done
+mix_sets crops "$work/m14/mix11" "$work/m6/crops_v1s2:s2v1" "$work/m6/crops_v1s4:s4v1" "$work/m6/crops_v2s12:s12v2" \
+  "$work/m6/crops_v2s14:s14v2" "$work/m8/crops_v1s5:s5v1" "$work/m8/crops_v2s15:s15v2" "$work/m8/crops_v2s16:s16v2" \
+  "$work/m14/dcrops_v1s2:d2v1" "$work/m14/dcrops_v1s4:d4v1" "$work/m14/dcrops_v2s12:d12v2" "$work/m14/dcrops_v2s14:d14v2"
+$py scripts/train.py --model msos2 --data "$work/m14/mix11" --out "$work/m14/runs/msos9" --epochs 1 --lr 1e-4 --threads 2 \
+  --seed 19 --init "$work/m8/runs/msos4/last.pt" --nocs-weight 0 --flip-augment 0.5
+$py scripts/export_onnx.py --checkpoint "$work/m14/runs/msos9/last.pt" --out models/msos.onnx --data-seed 2,4,5,12,14,15,16 \
+  --data-frames 20120
+$py scripts/quantize_onnx.py --model models/msos.onnx --out models/int8/msos.onnx --calibration "$work/m6/crops_v1s4" "$work/m6/crops_v2s14"
+# Not shipped (same section): the refinement retrained on this model's meshes (the recipe above,
+# --coarse-from models/msos.onnx into "$work/m14/rcrops_v1|v2", 2 epochs, seed 0), and the average
+# of this checkpoint's weights with msos4's.
 $msos check-models "$work/synth_val" --split val --models models --json "$work/val_metrics.json"
 sha256sum models/*.onnx models/detector1/detector.onnx models/int8/*.onnx

@@ -253,6 +253,7 @@ class Predictor:
         *,
         seed: int = 0,
         mirror_tta: bool = False,
+        score_threshold: Optional[float] = None,
     ) -> Prediction:
         """Runs the pipeline on one image. The GIL is released while it runs.
 
@@ -274,6 +275,9 @@ class Predictor:
             seed: seed of the RANSAC draws (same seed, same result).
             mirror_tta: run the MSOS network on each crop and its mirror image and average the
                 two answers (``msos predict --mirror-tta``; the network runs on twice the crops).
+            score_threshold: with ``detections=None``, keep the detector's objects scoring at
+                least this (0..1; ``None``: the model's own threshold, 0.45 for the shipped
+                detector; ``msos predict --score-threshold``). Outside ``[0, 1]``: ValueError.
         """
         if not isinstance(K, np.ndarray) or K.dtype != np.float64:
             try:
@@ -285,7 +289,8 @@ class Predictor:
         if isinstance(depth, np.ndarray) and depth.dtype in (np.float64, np.float16):
             depth = depth.astype(np.float32)
         text, meshes, depth_mm = self._inner.predict(
-            image, K, detections, _sparse_depth_argument(sparse_depth), depth, seed=int(seed), mirror_tta=bool(mirror_tta)
+            image, K, detections, _sparse_depth_argument(sparse_depth), depth, seed=int(seed), mirror_tta=bool(mirror_tta),
+            score_threshold=None if score_threshold is None else float(score_threshold),
         )
         record = json.loads(text)
         objects = [_object(o, mesh) for o, mesh in zip(record["objects"], meshes)]

@@ -58,6 +58,7 @@ class Predictor:
         depth: Optional[np.ndarray] = None,
         seed: int = 0,
         mirror_tta: bool = False,
+        score_threshold: Optional[float] = None,
     ) -> tuple[str, list[Optional[tuple[npt.NDArray[np.float64], npt.NDArray[np.uint32]]]], npt.NDArray[np.uint16]]:
         """Runs the pipeline on one image, with the GIL released.
 

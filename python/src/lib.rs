@@ -22,7 +22,7 @@ use msos::io::coco::{category_of_name, decode_counts_string, mask_from_runs, Nam
 use msos::io::photo::read_photo_file;
 use msos::io::sparse_depth::{SparseDepth, SparseDepthPoint};
 use msos::pipeline::crop::PixelBox;
-use msos::pipeline::detector::Detection;
+use msos::pipeline::detector::{check_score_threshold, Detection, DetectorConfig};
 use msos::pipeline::predict::outputs::{prediction_record, scene_depth_mm, OutputNames, RunInfo};
 use msos::pipeline::predict::photo::{predict_photo, PhotoInputs, SparseDepthInput};
 use msos::pipeline::predict::{DepthMap, DetectorChoice, LoadedModels, ModelsRequest, PredictModes};
@@ -304,7 +304,7 @@ impl Predictor {
         self.models.runtime.device().to_string()
     }
 
-    #[pyo3(signature = (image, k, detections=None, sparse_depth=None, depth=None, seed=0, mirror_tta=false))]
+    #[pyo3(signature = (image, k, detections=None, sparse_depth=None, depth=None, seed=0, mirror_tta=false, score_threshold=None))]
     #[allow(clippy::too_many_arguments, reason = "one per keyword argument of the Python method")]
     fn predict<'py>(
         &self,
@@ -316,8 +316,12 @@ impl Predictor {
         depth: Option<&Bound<'py, PyAny>>,
         seed: u64,
         mirror_tta: bool,
+        score_threshold: Option<f32>,
     ) -> PyResult<PredictOutput<'py>> {
         let total = Instant::now();
+        if let Some(t) = score_threshold {
+            check_score_threshold(t).map_err(PyValueError::new_err)?;
+        }
         let rgb = image_argument(image)?;
         let size = ImageSize::new(rgb.width(), rgb.height());
         let intrinsics = read_k(k)?;
@@ -345,6 +349,7 @@ impl Predictor {
                         modes: PredictModes::from_maps(observed.as_ref(), None),
                         seed,
                         mirror_tta,
+                        detector: DetectorConfig { score_threshold, ..DetectorConfig::default() },
                     },
                 )
                 .and_then(|run| {

@@ -130,6 +130,19 @@ def test_predict_with_the_detector_equals_the_cli(predictor, image, cli_detector
     assert result.record["detections"] == "detector"
 
 
+def test_a_score_threshold_keeps_the_detections_above_it(predictor, image):
+    default = predictor.predict(image, example_k())
+    scores = sorted(o.score for o in default.objects)
+    assert len(scores) >= 2, scores
+    # Halfway between two of the default run's scores: the objects above it, no other.
+    cut = (scores[0] + scores[1]) / 2
+    strict = predictor.predict(image, example_k(), score_threshold=cut)
+    assert sorted(o.score for o in strict.objects) == scores[1:]
+    for bad in (-0.1, 1.5, float("nan")):
+        with pytest.raises(ValueError, match="score threshold must be in"):
+            predictor.predict(image, example_k(), score_threshold=bad)
+
+
 def test_detections_as_coco_rle_equal_bool_masks(predictor, image):
     detections = example_detections()
     as_rle = []

@@ -145,6 +145,10 @@ pub struct BatchArgs {
     /// batch.json).
     #[arg(long, value_name = "FILE")]
     pub detector: Option<PathBuf>,
+    /// With --detections model: keep detections scoring at least this (0..1; default: the
+    /// model's own threshold, 0.45 for the shipped detector/2; recorded in batch.json).
+    #[arg(long, value_name = "SCORE", value_parser = super::parse_score_threshold)]
+    pub score_threshold: Option<f32>,
     /// ONNX Runtime library file or folder (default: ORT_DYLIB_PATH, the project's .ort/,
     /// a python3 onnxruntime package).
     #[arg(long, value_name = "PATH")]
@@ -216,6 +220,7 @@ fn request(args: BatchArgs) -> BatchRequest {
         mirror_tta: args.mirror_tta,
         models: args.models,
         detector: args.detector,
+        score_threshold: args.score_threshold,
         runtime: RuntimeConfig { library_path: args.ort_lib, threads: None, device: args.device },
     }
 }

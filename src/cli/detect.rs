@@ -58,7 +58,7 @@ pub struct DetectArgs {
     #[arg(long, value_enum, default_value_t = CategoryIdsArg::Nocs)]
     pub category_ids: CategoryIdsArg,
     /// Keep detections scoring at least this (0..1; default: the model's own threshold).
-    #[arg(long, value_name = "SCORE")]
+    #[arg(long, value_name = "SCORE", value_parser = super::parse_score_threshold)]
     pub score_threshold: Option<f32>,
     /// Drop detections whose mask has fewer pixels than this.
     #[arg(long, value_name = "PIXELS", default_value_t = DetectorConfig::default().min_area_px)]
@@ -79,11 +79,6 @@ pub struct DetectArgs {
 }
 
 pub fn run(args: DetectArgs) -> anyhow::Result<super::ExitCode> {
-    if let Some(t) = args.score_threshold
-        && !(0.0..=1.0).contains(&t)
-    {
-        bail!("--score-threshold must be in [0, 1], got {t}");
-    }
     if args.out.is_dir() {
         bail!("--out {} is a folder; give the results file to write", args.out.display());
     }

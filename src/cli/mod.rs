@@ -70,6 +70,13 @@ pub enum Command {
     Synth(synth::SynthArgs),
 }
 
+/// `--score-threshold SCORE` (detect, predict, batch): a number in `[0, 1]`, checked as the
+/// detector's settings check it, so a bad one is a usage error before anything runs.
+fn parse_score_threshold(text: &str) -> Result<f32, String> {
+    let t: f32 = text.trim().parse().map_err(|_| format!("{text:?} is not a number"))?;
+    crate::pipeline::detector::check_score_threshold(t)
+}
+
 /// Parses the command line, runs the command and returns the exit code. Errors are printed to
 /// stderr with their whole cause chain.
 pub fn main() -> std::process::ExitCode {

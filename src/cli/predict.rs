@@ -16,7 +16,7 @@ use crate::io::intrinsics::{photo_intrinsics, IntrinsicsRequest, IntrinsicsSourc
 use crate::io::photo::{read_photo_file, Photo};
 use crate::io::png::{read_depth_png, read_rgb_png};
 use crate::io::sparse_depth::{read_sparse_depth, SparseDepth};
-use crate::pipeline::detector::{read_file_detections, Detection};
+use crate::pipeline::detector::{read_file_detections, Detection, DetectorConfig};
 use crate::pipeline::models::default_models_dir;
 use crate::pipeline::predict::outputs::{output_files, OutputNames, OutputOptions, RunInfo};
 use crate::pipeline::predict::photo::{in_sparse_depth, object_depth_points, predict_photo, PhotoInputs, PhotoPrediction, SparseDepthInput};
@@ -151,6 +151,12 @@ pub struct PredictArgs {
     /// compares them).
     #[arg(long, value_name = "FILE", conflicts_with = "detections")]
     pub detector: Option<PathBuf>,
+    /// Keep the detector's objects scoring at least this (0..1; default: the model's own
+    /// threshold, 0.45 for the shipped detector/2, the best F1 on its calibration sets). Lower it
+    /// to find more objects at the price of more false ones (models/README.md has the precision
+    /// per score bin).
+    #[arg(long, value_name = "SCORE", conflicts_with = "detections", value_parser = super::parse_score_threshold)]
+    pub score_threshold: Option<f32>,
     /// Detections: msos JSON, COCO results or a COCO annotation file (formats above);
     /// default: run the shipped detector.
     #[arg(long, value_name = "FILE")]
@@ -370,6 +376,7 @@ pub fn run(args: PredictArgs) -> anyhow::Result<ExitCode> {
             modes,
             seed: args.seed,
             mirror_tta: args.mirror_tta,
+            detector: DetectorConfig { score_threshold: args.score_threshold, ..DetectorConfig::default() },
         },
     )?;
     let config = models.predict_config(args.seed);

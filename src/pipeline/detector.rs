@@ -49,6 +49,16 @@ impl Default for DetectorConfig {
     }
 }
 
+/// A score threshold given by a user (`--score-threshold`, the Python `score_threshold`):
+/// scores are in `[0, 1]`, so anything else (or NaN) is an error that says so.
+pub fn check_score_threshold(threshold: f32) -> Result<f32, String> {
+    if (0.0..=1.0).contains(&threshold) {
+        Ok(threshold)
+    } else {
+        Err(format!("a score threshold must be in [0, 1], got {threshold}"))
+    }
+}
+
 /// One detected object.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Detection {

@@ -19,7 +19,7 @@ use std::path::Path;
 
 use serde_json::Value;
 
-use super::detector::read_file_detections;
+use super::detector::{read_file_detections, DetectorConfig};
 use super::predict::photo::{predict_photo, PhotoInputs};
 use super::predict::{LoadedModels, ObjectStatus, PredictModes};
 use super::PipelineError;
@@ -114,6 +114,7 @@ pub fn check_annotated_photos(models: &LoadedModels, annotations: &Path, config:
             modes: PredictModes::default(),
             seed: config.seed,
             mirror_tta: config.mirror_tta,
+            detector: DetectorConfig::default(),
         };
         let prediction = predict_photo(models, inputs)?.prediction;
         for (object, annotation_id) in prediction.objects.iter().zip(ids) {

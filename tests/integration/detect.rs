@@ -297,3 +297,64 @@ fn predict_and_batch_take_another_detector_file() {
     let other = crate::batch::batch(&root, &out, &["--detections", "model", "--outputs", "none", "--resume"]);
     assert_eq!(other.status.code(), Some(1), "the folder's detector differs: {}", text(&other));
 }
+
+/// `--score-threshold` keeps the detector's objects scoring at least it: on the example (the
+/// default detector finds its six objects), a threshold between the two lowest scores drops
+/// exactly the lowest; out of [0, 1] it is a usage error, beside a detections file a conflict;
+/// `msos batch` takes it with `--detections model` only and records it in batch.json (a resume
+/// without it is refused).
+#[test]
+fn predict_and_batch_take_a_score_threshold() {
+    let dir = tempfile::tempdir().unwrap();
+    let predict = |name: &str, extra: &[&str]| {
+        let out = dir.path().join(name);
+        let run = msos_bin()
+            .arg("predict")
+            .arg(crate::common::example_path("color.png"))
+            .arg("--intrinsics")
+            .arg(crate::common::example_path("K.json"))
+            .args(["--no-html", "--out"])
+            .arg(&out)
+            .args(extra)
+            .output()
+            .unwrap();
+        (run, out.join("color.json"))
+    };
+    let scores = |path: &PathBuf| -> Vec<f64> {
+        let record: serde_json::Value = serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap();
+        let mut s: Vec<f64> = record["objects"].as_array().unwrap().iter().map(|o| o["score"].as_f64().unwrap()).collect();
+        s.sort_by(f64::total_cmp);
+        s
+    };
+    let (run, json) = predict("default", &[]);
+    assert!(run.status.code().is_some_and(|c| c == 0 || c == 3), "{}", text(&run));
+    let all = scores(&json);
+    assert!(all.len() >= 2, "{all:?}");
+    let cut = format!("{}", (all[0] + all[1]) / 2.0);
+    let (run, json) = predict("strict", &["--score-threshold", &cut]);
+    assert!(run.status.code().is_some_and(|c| c == 0 || c == 3), "{}", text(&run));
+    assert_eq!(scores(&json), all[1..]);
+
+    for bad in ["1.5", "-0.1", "NaN", "high"] {
+        let flag = format!("--score-threshold={bad}");
+        let (run, json) = predict(&format!("bad_{bad}"), &[&flag]);
+        assert_eq!(run.status.code(), Some(2), "{bad}: {}", text(&run));
+        assert!(text(&run).contains("--score-threshold"), "{bad}: {}", text(&run));
+        assert!(!json.exists(), "{bad}: a refused run wrote outputs");
+    }
+    let detections = crate::common::example_path("detections.json");
+    let (run, _) = predict("both", &["--score-threshold", "0.5", "--detections", detections.to_str().unwrap()]);
+    assert_eq!(run.status.code(), Some(2), "{}", text(&run));
+
+    let root = crate::batch::synth_set(dir.path(), 1, 1, 43);
+    let gt = crate::batch::batch(&root, &dir.path().join("gt"), &["--detections", "gt", "--score-threshold", "0.5"]);
+    assert_eq!(gt.status.code(), Some(1), "{}", text(&gt));
+    assert!(text(&gt).contains("only used with --detections model"), "{}", text(&gt));
+    let out = dir.path().join("model");
+    let run = crate::batch::batch(&root, &out, &["--detections", "model", "--score-threshold", "0.6", "--outputs", "none"]);
+    assert_eq!(run.status.code(), Some(0), "{}", text(&run));
+    let manifest: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("batch.json")).unwrap()).unwrap();
+    assert!((manifest["score_threshold"].as_f64().unwrap() - 0.6).abs() < 1e-6, "{manifest}");
+    let other = crate::batch::batch(&root, &out, &["--detections", "model", "--outputs", "none", "--resume"]);
+    assert_eq!(other.status.code(), Some(1), "the threshold differs: {}", text(&other));
+}

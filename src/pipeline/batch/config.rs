@@ -10,6 +10,7 @@ use std::path::PathBuf;
 use serde::{Deserialize, Serialize};
 
 use crate::dataset::layout::{list_frames, DatasetKind, DatasetSpec, FrameId};
+use crate::pipeline::detector::check_score_threshold;
 use crate::pipeline::error::with_context;
 use crate::pipeline::models::default_models_dir;
 use crate::pipeline::runtime::{Device, RuntimeConfig};
@@ -94,6 +95,9 @@ pub struct BatchRequest {
     pub models: Option<PathBuf>,
     /// With [`DetectionsSource::Model`]: the detector file instead of the folder's `detector.onnx`.
     pub detector: Option<PathBuf>,
+    /// With [`DetectionsSource::Model`]: keep detections scoring at least this instead of the
+    /// model's own threshold ([`crate::pipeline::detector::DetectorConfig::score_threshold`]).
+    pub score_threshold: Option<f32>,
     pub runtime: RuntimeConfig,
 }
 
@@ -120,6 +124,9 @@ pub struct BatchConfig {
     pub models: PathBuf,
     /// The detector file instead of `models/detector.onnx` (only with [`DetectionsSource::Model`]).
     pub detector: Option<PathBuf>,
+    /// The detector's score threshold instead of the model's own (only with
+    /// [`DetectionsSource::Model`]; in `[0, 1]`).
+    pub score_threshold: Option<f32>,
     pub runtime: RuntimeConfig,
     /// The split's frames after `--limit`, in the split's order.
     pub frames: Vec<FrameId>,
@@ -136,6 +143,12 @@ impl BatchConfig {
         {
             return Err(PipelineError::Batch(format!("--detector {} is only used with --detections model", path.display())));
         }
+        if let Some(t) = request.score_threshold {
+            if detections != DetectionsSource::Model {
+                return Err(PipelineError::Batch(format!("--score-threshold {t} is only used with --detections model")));
+            }
+            check_score_threshold(t).map_err(|problem| PipelineError::Batch(format!("--score-threshold: {problem}")))?;
+        }
         let shard = request.shard.as_deref().map(parse_shard).transpose()?;
         let mut frames = list_frames(&spec).map_err(context(format!("listing the frames of split {}", request.split)))?;
         if let Some(limit) = request.limit {
@@ -144,6 +157,7 @@ impl BatchConfig {
         Ok(Self {
             models: request.models.unwrap_or_else(default_models_dir),
             detector: request.detector,
+            score_threshold: request.score_threshold,
             root: request.root,
             split: request.split,
             out: request.out,
@@ -186,6 +200,7 @@ impl BatchConfig {
             shape_samples: self.shape_samples,
             models: self.models.display().to_string(),
             detector: self.detector.as_ref().map(|p| p.display().to_string()),
+            score_threshold: self.score_threshold,
             device: (self.runtime.device != Device::Cpu).then(|| self.runtime.device.to_string()),
         }
     }
@@ -213,6 +228,9 @@ pub(super) struct Manifest {
     /// `--detector`; absent from folders written before it existed (and without it).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     detector: Option<String>,
+    /// `--score-threshold`; absent when the model's own threshold is used (and from older folders).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    score_threshold: Option<f32>,
     /// `--device` when not the CPU (a GPU's arithmetic differs in the last bits, so a resume
     /// on another device is refused); absent for CPU runs and older folders.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -288,6 +306,7 @@ mod tests {
             mirror_tta: false,
             models: None,
             detector: None,
+            score_threshold: None,
             runtime,
         }
     }

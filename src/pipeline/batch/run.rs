@@ -175,7 +175,8 @@ fn run_frame(cx: &Shared<'_>, id: &FrameId) -> Result<(usize, usize), PipelineEr
         DetectionsSource::Gt => (gt_detections(&frame), GtMatching::ByIndex, "gt".to_owned()),
         DetectionsSource::Model => {
             let detector = cx.models.detector.as_ref().ok_or_else(|| missing("the detector is not loaded"))?;
-            let found = detector.detect(frame.color.as_raw(), size.width, size.height, &DetectorConfig::default()).map_err(context("running the detector"))?;
+            let settings = DetectorConfig { score_threshold: config.score_threshold, ..DetectorConfig::default() };
+            let found = detector.detect(frame.color.as_raw(), size.width, size.height, &settings).map_err(context("running the detector"))?;
             (found, GtMatching::ByMaskIou { min_iou: 0.5 }, "detector".to_owned())
         }
         DetectionsSource::Dir(dir) => {

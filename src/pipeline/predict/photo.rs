@@ -39,6 +39,8 @@ pub struct PhotoInputs<'a> {
     pub seed: u64,
     /// [`super::PredictConfig::mirror_tta`].
     pub mirror_tta: bool,
+    /// How the loaded detector's output is kept (used only when `detections` is `None`).
+    pub detector: DetectorConfig,
 }
 
 /// What [`predict_photo`] found.
@@ -82,7 +84,7 @@ pub fn predict_photo(models: &LoadedModels, inputs: PhotoInputs<'_>) -> Result<P
     let (detections, detect_ms) = match (inputs.detections, &models.detector) {
         (Some(detections), _) => (detections, 0.0),
         (None, Some(detector)) => {
-            let found = detector.detect(inputs.rgb.as_raw(), size.width, size.height, &DetectorConfig::default())?;
+            let found = detector.detect(inputs.rgb.as_raw(), size.width, size.height, &inputs.detector)?;
             (found, start.elapsed().as_secs_f64() * 1e3)
         }
         (None, None) => return Err(PipelineError::Predict("no detections were given and no detector is loaded".to_owned())),

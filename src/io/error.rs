@@ -18,6 +18,15 @@ pub enum IoError {
     },
     #[error("{path}: {message}")]
     Invalid { path: PathBuf, message: String },
+    /// A file another file points to (a detections file's mask PNG) could not be used: names the
+    /// file that points to it and what it is, with the error of the file itself as the source.
+    #[error("{path}: {what}")]
+    Referenced {
+        path: PathBuf,
+        what: String,
+        #[source]
+        source: Box<IoError>,
+    },
     /// Building a glTF binary in memory (no file involved yet).
     #[error("glTF: {0}")]
     Gltf(String),

@@ -113,6 +113,26 @@ fn bad_coco_detections_are_named_with_their_index() {
     inputs.assert_fails(&["--detections", &two, "--image-id", "3"], &["two.json", "no image with image_id \"3\""]);
 }
 
+/// An own-format detections file whose mask cannot be read (missing, a folder, an empty path):
+/// the error names the detections file, the detection and the mask file (found by the property
+/// test `detection_files_never_panic_and_errors_name_the_file`: `"mask": ""` read the folder and
+/// the error named only the folder).
+#[test]
+fn a_mask_that_cannot_be_read_is_named_with_its_detections_file() {
+    let inputs = Inputs::new();
+    std::fs::create_dir(inputs.dir.path().join("folder.png")).unwrap();
+    let det = |mask: &str| format!(r#"{{"detections": [{{"category": "mug", "score": 0.8, "bbox": [20, 15, 39, 24], "mask": "{mask}"}}]}}"#);
+    let cases = [
+        ("missing.json", det("no_such_mask.png"), vec!["missing.json", "the mask of detection 0", "no_such_mask.png"]),
+        ("folder.json", det("folder.png"), vec!["folder.json", "the mask of detection 0", "folder.png"]),
+        ("blank.json", det(""), vec!["blank.json", "detection 0", "\"mask\" is empty"]),
+    ];
+    for (name, text, needles) in &cases {
+        let path = inputs.write(name, text);
+        inputs.assert_fails(&["--detections", &path], needles);
+    }
+}
+
 #[test]
 fn bad_sparse_depth_pngs_are_named() {
     let inputs = Inputs::new();

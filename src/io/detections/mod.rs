@@ -305,8 +305,12 @@ fn read_own(text: &str, path: &Path, image: ImageSpec) -> Result<Vec<DetectionIn
         if !(entry.score.is_finite() && (0.0..=1.0).contains(&entry.score)) {
             return Err(invalid(format!("detection {index}: score {} is not a confidence in [0, 1]", entry.score)));
         }
+        if entry.mask.as_os_str().is_empty() {
+            return Err(invalid(format!("detection {index}: \"mask\" is empty; give its mask PNG's path, relative to {}", folder.display())));
+        }
         let mask_path = folder.join(&entry.mask);
-        let mask = read_mask_png(&mask_path)?;
+        let mask = read_mask_png(&mask_path)
+            .map_err(|source| IoError::Referenced { path: path.to_path_buf(), what: format!("the mask of detection {index}"), source: Box::new(source) })?;
         if (mask.width(), mask.height()) != (image.width, image.height) {
             return Err(IoError::Invalid {
                 path: mask_path,

@@ -277,13 +277,16 @@ class Predictor:
                 two answers (``msos predict --mirror-tta``; the network runs on twice the crops).
             score_threshold: with ``detections=None``, keep the detector's objects scoring at
                 least this (0..1; ``None``: the model's own threshold, 0.45 for the shipped
-                detector; ``msos predict --score-threshold``). Outside ``[0, 1]``: ValueError.
+                detector; ``msos predict --score-threshold``). Outside ``[0, 1]``, or given with
+                ``detections``: ValueError.
         """
         if not isinstance(K, np.ndarray) or K.dtype != np.float64:
             try:
                 K = np.asarray(K, dtype=np.float64)
             except (TypeError, ValueError) as err:
                 raise TypeError(f"K must be a 3 x 3 array of numbers: {err}") from None
+        if detections is not None and score_threshold is not None:
+            raise ValueError("score_threshold applies to the detector's objects: give it with detections=None")
         if isinstance(detections, tuple):
             detections = list(detections)
         if isinstance(depth, np.ndarray) and depth.dtype in (np.float64, np.float16):

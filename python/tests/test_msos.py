@@ -141,6 +141,8 @@ def test_a_score_threshold_keeps_the_detections_above_it(predictor, image):
     for bad in (-0.1, 1.5, float("nan")):
         with pytest.raises(ValueError, match="score threshold must be in"):
             predictor.predict(image, example_k(), score_threshold=bad)
+    with pytest.raises(ValueError, match="give it with detections=None"):
+        predictor.predict(image, example_k(), example_detections(), score_threshold=0.5)
 
 
 def test_detections_as_coco_rle_equal_bool_masks(predictor, image):

@@ -35,6 +35,13 @@ IGNORE = 255
 SCALE_RANGE = (0.55, 1.6)
 
 
+def normalise(images, mean, std):
+    """The network input from canvases `[N,3,H,W]` of values 0..255 (torch or numpy): per
+    channel `(x / 255 - mean) / std`, with the shards' `rgb_mean` / `rgb_std` shaped `[1,3,1,1]`
+    (the contract's `msos.rgb_mean` / `msos.rgb_std`, which the Rust side applies at inference)."""
+    return (images / 255.0 - mean) / std
+
+
 class DetectorV2Data:
     def __init__(self, folder: pathlib.Path, negatives: pathlib.Path | None, negative_fraction: float,
                  object_class_weight: float = 2.0, device: str = "cpu",
@@ -78,7 +85,7 @@ class DetectorV2Data:
             inst = torch.cat([inst, torch.zeros(n_neg, 1, self.height, self.width, device=dev)])
             classes = torch.cat([classes, torch.zeros(n_neg, classes.shape[1], dtype=torch.int64, device=dev)])
         images = colour_jitter(images)
-        x = (images / 255.0 - self.mean) / self.std
+        x = normalise(images, self.mean, self.std)
         targets = make_targets(inst[:, 0].round().long(), classes)
         return {"image": x.contiguous(memory_format=torch.channels_last), **targets,
                 "object_class_weight": self.object_class_weight}

@@ -40,6 +40,9 @@ from onnxruntime.quantization import CalibrationDataReader, CalibrationMethod, Q
 from onnxruntime.quantization.shape_inference import quant_pre_process
 from safetensors import safe_open
 
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+from detector2_data import normalise  # noqa: E402  (detector/2's input normalisation, written once)
+
 CALIBRATION_BATCH = 8
 # The activation ranges: this percentile of |activation| over the calibration rows (onnxruntime's
 # default), not the extremes. On the shipped MSOS model it halved the z_noce and r_crop
@@ -102,8 +105,7 @@ class Feeds:
         metas = [json.loads((f / "meta.json").read_text()) for f in folders]
         self.sources = sorted({str(m.get("data_seed")) for m in metas})
         if self.prefix == "detector2":
-            # u8 NHWC canvases; the float input is (x / 255 - mean) / std per channel, NCHW
-            # (scripts/detector2_data.py, the training reader, does the same with these values).
+            # u8 NHWC canvases, normalised as the training reader does (detector2_data.normalise).
             norms = {(tuple(m["rgb_mean"]), tuple(m["rgb_std"])) for m in metas}
             if len(norms) != 1:
                 raise SystemExit("the calibration folders' shards were normalised differently (rgb_mean / rgb_std)")
@@ -126,7 +128,7 @@ class Feeds:
                     rows.append(handle.get_slice(key)[i:i + 1])
             batch = np.concatenate(rows).astype(np.float32)
             if self.prefix == "detector2":
-                batch = (batch.transpose(0, 3, 1, 2) / 255.0 - self.mean) / self.std
+                batch = normalise(batch.transpose(0, 3, 1, 2), self.mean, self.std)
             yield {name: batch.astype(np.float32)}
 
     @staticmethod
